@@ -1,0 +1,25 @@
+stages:
+  conditions:
+    cmd: python pipeline/conditions.py
+    deps:
+      - pipeline/conditions.py
+      - src/latentcgan/scene.py
+      - src/latentcgan/conditions.py
+    params:
+      - scene
+    outs:
+      - data/conditions.npz
+  collect:
+    cmd: python pipeline/collect.py
+    deps:
+      - pipeline/collect.py
+      - src/latentcgan/scene.py
+      - src/latentcgan/conditions.py
+      - src/latentcgan/dataset.py
+    params:
+      - collect
+    outs:
+      - data/dataset
+    metrics:
+      - metrics/collect.json:
+          cache: false

@@ -1,0 +1,9 @@
+"""DVC stage `conditions`: the 495 grid conditions, their split and depth images -> data/conditions.npz."""
+
+from latentcgan.conditions import conditions_table
+from latentcgan.config import SceneParams, load_section
+from latentcgan.files import save_npz
+
+if __name__ == "__main__":
+    params = load_section("scene", SceneParams)
+    save_npz("data/conditions.npz", **conditions_table(supersample=params.depth_supersample))

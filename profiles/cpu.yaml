@@ -1,0 +1,2 @@
+# The default profile is params.yaml itself; this overlay changes nothing.
+{}
