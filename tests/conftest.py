@@ -1,0 +1,60 @@
+"""Shared fixtures: a scene, and a throw-away copy of the repository for end-to-end DVC runs."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture(scope="session")
+def scene():
+    from latentcgan.scene import Condition, Scene
+
+    return Scene(Condition(0.65, 0.0, 0.55))
+
+
+def copy_repo(dest: Path, profile: str | None = "tiny") -> Path:
+    """Copy the working tree's tracked and non-ignored files to ``dest``, git-init it and apply
+    ``profiles/<profile>.yaml`` to its params.yaml; return ``dest``."""
+    files = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard", "-z"],
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split("\0")
+    for rel in filter(None, files):
+        src = REPO / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t"}
+    env["GIT_COMMITTER_EMAIL"] = "t@t"
+    subprocess.run(["git", "init", "-q"], cwd=dest, check=True, env=env)
+    if profile:
+        run_in(dest, [str(BIN / "python"), "-m", "latentcgan.config", "apply", f"profiles/{profile}.yaml"])
+    return dest
+
+
+def run_in(cwd: Path, cmd: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
+    """Run ``cmd`` in ``cwd`` with the venv first on PATH; fail the test with its output."""
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1", "PATH": f"{BIN}:{os.environ['PATH']}"}
+    env.update(GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t", GIT_COMMITTER_EMAIL="t@t")
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0:
+        pytest.fail(f"{' '.join(cmd)} exited {proc.returncode}\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    return proc
+
+
+@pytest.fixture
+def repo_copy(tmp_path):
+    """A tiny-profile copy of the repository, ready for `dvc repro`."""
+    return copy_repo(tmp_path / "repo")
