@@ -1,0 +1,167 @@
+"""Sampling-based planning with OMPL: the RRT / RRT-Connect baselines and CAG (SPEC §4).
+
+:func:`plan_ompl` plans in joint space with the scene's own collision checker
+(:meth:`Scene.collides`) over the joint ranges of SPEC §1. Motions between tree states are
+checked by OMPL's discrete motion validator every ``resolution`` radians of joint-space (L2)
+distance; the default 0.01 rad is the dense check of :meth:`Scene.path_is_free` (no joint moves
+more than 0.01 rad between checked postures) or finer, so an OMPL path is collision-free by the
+same definition as ours. OMPL's own default (1 % of the space's extent, 0.136 rad here) would let
+a forearm sweep ~10 cm between checks: through a 2 cm shelf panel.
+
+:func:`cag_repair` is the paper's collision avoidance guarantee: check a generated path
+densely, replace each colliding stretch, between the free postures before and after it, by an
+RRT-Connect path, shortcut, and verify the joined path densely.
+"""
+
+from __future__ import annotations
+
+import builtins
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from latentcgan.errors import InputError
+from latentcgan.scene import JOINT_LOWER, JOINT_UPPER, Scene, validate_postures
+
+PLANNERS = ("rrtconnect", "rrt")
+#: Joint-space (L2) distance between postures OMPL checks along a motion, radians.
+DEFAULT_RESOLUTION = 0.01
+_JOINTS = (0, 1, 2, 3, 4, 5)  # loop indices (``range`` is a parameter name below)
+
+
+@dataclass(frozen=True)
+class OmplResult:
+    """Outcome of one OMPL query."""
+
+    path: np.ndarray | None
+    """(T, 6) joint path in radians from start to goal, or None when no exact solution."""
+    time_s: float
+    """Wall time of setup + solve + simplification (what a caller waits for), seconds."""
+    solve_s: float
+    """Wall time of OMPL's ``solve`` alone (no setup, no simplification), seconds."""
+    checks: int
+    """Validity checks (single postures) the planner asked for, simplification included."""
+    planner: str
+    """``rrtconnect`` or ``rrt``."""
+    status: str
+    """OMPL's planner status text (``Exact solution``, ``Timeout``, ...) or our own reason."""
+
+    @property
+    def solved(self) -> bool:
+        return self.path is not None
+
+
+def _ompl():
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    if ou.getLogLevel() in (ou.LogLevel.LOG_DEBUG, ou.LogLevel.LOG_INFO):
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)  # one INFO line per solve would drown the logs
+    return ob, og, ou
+
+
+def _seed(ou, seed: int) -> None:
+    """Reseed OMPL's seed generator (planners and samplers made after this are repeatable).
+
+    OMPL logs an error when the seed changes after its first use, yet it does reseed: the same
+    seed gives the same tree (probed: identical validity-check counts), so the message is muted.
+    """
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL treats 0 as "no seed"
+    finally:
+        ou.setLogLevel(level)
+
+
+def plan_ompl(
+    scene: Scene,
+    start: np.ndarray,
+    goal: np.ndarray,
+    planner: str = "rrtconnect",
+    timeout_s: float = 60.0,
+    seed: int = 0,
+    range: float | None = None,  # noqa: A002 - OMPL's name for the maximum edge length
+    resolution: float = DEFAULT_RESOLUTION,
+    simplify: bool = True,
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+) -> OmplResult:
+    """Plan from ``start`` to ``goal`` (radians, (6,)) with OMPL in the scene's current condition.
+
+    ``planner``: ``rrtconnect`` or ``rrt`` with OMPL's default parameters except ``range``
+    (None: OMPL's default, 0.2 x the space's extent = 2.72 rad here) and the motion-check
+    ``resolution`` (radians of L2 joint distance between checked postures). ``simplify`` runs
+    OMPL's default path simplification (what MoveIt does by default), inside the timed region.
+    ``lower``/``upper`` narrow the sampled joint box (CAG uses the full ranges). Seeded: the same
+    seed gives the same path. An unsolved query (timeout, invalid start/goal) returns
+    ``path=None`` with the reason in ``status``.
+    """
+    if planner not in PLANNERS:
+        raise InputError(f"planner {planner!r}: expected one of {', '.join(PLANNERS)}")
+    if not (np.isfinite(timeout_s) and timeout_s > 0):
+        raise InputError(f"timeout_s={timeout_s!r}: expected a positive number of seconds")
+    if not resolution > 0:
+        raise InputError(f"resolution={resolution!r}: expected a positive step in radians")
+    start = validate_postures(start, "start")[0]
+    goal = validate_postures(goal, "goal")[0]
+    ob, og, ou = _ompl()
+    lower = JOINT_LOWER if lower is None else np.asarray(lower, dtype=float)
+    upper = JOINT_UPPER if upper is None else np.asarray(upper, dtype=float)
+
+    t0 = time.perf_counter()
+    checks = 0
+    q = np.empty(6)
+    collides = scene.collides
+
+    def valid(state) -> bool:
+        nonlocal checks
+        checks += 1
+        for i in _JOINTS:
+            q[i] = state[i]
+        return not collides(q)[0]
+
+    if collides(start)[0] or collides(goal)[0]:
+        which = "start" if collides(start)[0] else "goal"
+        elapsed = time.perf_counter() - t0
+        return OmplResult(None, elapsed, 0.0, 2, planner, f"{which} collides")
+
+    _seed(ou, seed)
+    space = ob.RealVectorStateSpace(6)
+    bounds = ob.RealVectorBounds(6)
+    for i in _JOINTS:
+        bounds.setLow(i, float(lower[i]))
+        bounds.setHigh(i, float(upper[i]))
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    setup.setStateValidityChecker(valid)
+    info = setup.getSpaceInformation()
+    info.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+    s, g = space.allocState(), space.allocState()
+    for i in _JOINTS:
+        s[i] = float(start[i])
+        g[i] = float(goal[i])
+    setup.setStartAndGoalStates(s, g)
+    algo = og.RRTConnect(info) if planner == "rrtconnect" else og.RRT(info)
+    if range is not None:
+        algo.setRange(float(range))
+    setup.setPlanner(algo)
+    t_solve = time.perf_counter()
+    status = setup.solve(float(timeout_s))
+    solve_s = time.perf_counter() - t_solve
+    path = None
+    if setup.haveExactSolutionPath():
+        if simplify:
+            setup.simplifySolution()
+        solution = setup.getSolutionPath()
+        path = np.array(
+            [
+                [solution.getState(k)[i] for i in _JOINTS]
+                for k in builtins.range(solution.getStateCount())
+            ]
+        )
+        path[0], path[-1] = start, goal  # exact ends (OMPL copies them; guard against drift)
+    elapsed = time.perf_counter() - t0
+    return OmplResult(path, elapsed, solve_s, checks, planner, str(status))
