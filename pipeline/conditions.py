@@ -1,4 +1,4 @@
-"""DVC stage `conditions`: the 495 grid conditions, their split and depth images -> data/conditions.npz."""
+"""DVC stage `conditions`: grid conditions, split and depth images -> data/conditions.npz."""
 
 from latentcgan.conditions import conditions_table
 from latentcgan.config import SceneParams, load_section

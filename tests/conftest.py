@@ -1,4 +1,8 @@
-"""Shared fixtures: a scene, and a throw-away copy of the repository for end-to-end DVC runs."""
+"""Shared fixtures: a scene, and a throw-away copy of the repository for end-to-end DVC runs.
+
+Test modules import the helpers with `from conftest import BIN, copy_repo, run_in` (pytest puts
+tests/ on sys.path, see pyproject.toml).
+"""
 
 from __future__ import annotations
 
@@ -36,21 +40,37 @@ def copy_repo(dest: Path, profile: str | None = "tiny") -> Path:
         if src.is_file():
             (dest / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dest / rel)
-    env = {**os.environ, "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t"}
+    env = {
+        **os.environ,
+        "GIT_AUTHOR_NAME": "t",
+        "GIT_AUTHOR_EMAIL": "t@t",
+        "GIT_COMMITTER_NAME": "t",
+    }
     env["GIT_COMMITTER_EMAIL"] = "t@t"
     subprocess.run(["git", "init", "-q"], cwd=dest, check=True, env=env)
     if profile:
-        run_in(dest, [str(BIN / "python"), "-m", "latentcgan.config", "apply", f"profiles/{profile}.yaml"])
+        run_in(
+            dest,
+            [str(BIN / "python"), "-m", "latentcgan.config", "apply", f"profiles/{profile}.yaml"],
+        )
     return dest
 
 
 def run_in(cwd: Path, cmd: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
     """Run ``cmd`` in ``cwd`` with the venv first on PATH; fail the test with its output."""
     env = {**os.environ, "DVC_NO_ANALYTICS": "1", "PATH": f"{BIN}:{os.environ['PATH']}"}
-    env.update(GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t", GIT_COMMITTER_EMAIL="t@t")
+    env.update(
+        GIT_AUTHOR_NAME="t",
+        GIT_AUTHOR_EMAIL="t@t",
+        GIT_COMMITTER_NAME="t",
+        GIT_COMMITTER_EMAIL="t@t",
+    )
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     if proc.returncode != 0:
-        pytest.fail(f"{' '.join(cmd)} exited {proc.returncode}\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+        pytest.fail(
+            f"{' '.join(cmd)} exited {proc.returncode}\n"
+            f"{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+        )
     return proc
 
 

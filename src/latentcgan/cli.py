@@ -25,7 +25,9 @@ def parse_posture(text: str, what: str = "posture") -> np.ndarray:
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise InputError(f"{what} {text!r}: expected six comma-separated angles in radians") from None
+        raise InputError(
+            f"{what} {text!r}: expected six comma-separated angles in radians"
+        ) from None
     if len(values) != 6:
         raise InputError(f"{what} {text!r}: expected 6 joint angles, got {len(values)}")
     return validate_postures(np.array(values), what)[0]
@@ -75,9 +77,7 @@ def _cmd_check(args) -> int:
     from latentcgan.scene import Condition, Scene
 
     condition = Condition.parse(args.condition)
-    thetas = (
-        parse_posture(args.posture)[None] if args.posture else read_postures(args.postures)
-    )
+    thetas = parse_posture(args.posture)[None] if args.posture else read_postures(args.postures)
     scene = Scene(condition)
     r = scene.check(thetas)
     flange = scene.flange_position(thetas)

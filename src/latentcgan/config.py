@@ -46,6 +46,150 @@ class CollectParams:
     """Postures per work item sent to a worker (progress-bar granularity)."""
 
 
+@dataclass(frozen=True)
+class ModelParams:
+    """Sizes of G, E, D (paper, network-design table). Defaults are the paper's; the CPU profile
+    in params.yaml shrinks them (documented there)."""
+
+    trunk: tuple[int, ...] = (256, 512, 1024, 1024, 1024, 1024, 1024)
+    """Output widths of FC layers 1..7 of each trunk (the 8th maps to 6 outputs, or 1 for D)."""
+    gated: tuple[int, ...] = (3, 4, 5)
+    """1-based trunk layers whose outputs are multiplied by FC_obs-1..3 (paper: 3rd, 4th, 5th)."""
+    conv_channels: tuple[int, ...] = (4, 4, 8, 8, 16)
+    """Channels of the five 3x3 convs (avg-pool after the 2nd, 4th and 5th): 16*7*10 = 1120."""
+    obs_width: int = 1024
+    """Width of FC_obs-0 (1120 -> obs_width), the input of the three FC_obs heads."""
+    spectral_norm: bool = True
+    """Spectral norm on trunk layers 2..7 (paper: yes)."""
+    negative_slope: float = 0.2
+    """LeakyReLU slope (not given in the paper; 0.2 as in DCGAN/SNGAN)."""
+    residual: bool = False
+    """G(z, c) = z + r(z, c) and E(theta, c) = theta + r(theta, c) (paper: no, a plain map)."""
+    encoder_margin: float | None = None
+    """None: linear E output (paper). m >= 0: E = m + (1 - 2m) * sigmoid(.), codes kept off the
+    faces of the latent cube."""
+
+    def validate(self) -> None:
+        if len(self.trunk) < 2 or min(self.trunk) < 1:
+            raise InputError(
+                f"params key model.trunk: expected >= 2 positive widths, got {self.trunk}"
+            )
+        if len(self.gated) != 3 or not all(1 <= g <= len(self.trunk) for g in self.gated):
+            raise InputError(
+                f"params key model.gated: expected 3 layer numbers in 1..{len(self.trunk)}, "
+                f"got {self.gated}"
+            )
+        if len(self.conv_channels) != 5 or min(self.conv_channels) < 1:
+            raise InputError(
+                f"params key model.conv_channels: expected 5 positive channel counts, "
+                f"got {self.conv_channels}"
+            )
+        if self.encoder_margin is not None and not 0.0 <= self.encoder_margin < 0.5:
+            raise InputError(
+                f"params key model.encoder_margin: expected null or in [0, 0.5), "
+                f"got {self.encoder_margin}"
+            )
+
+
+@dataclass(frozen=True)
+class TrainParams:
+    """The ``train`` stage (paper §Method, §Network Design; defaults are the paper's values
+    where it gives one). Keys marked "extension" are not in the paper (off at their default)."""
+
+    steps: int = 200_000
+    """Optimiser steps (G/E updates) of the ``full`` variant (paper: not given; 3-4 GPU days)."""
+    ablation_steps: int | None = None
+    """Steps of the ``no_map`` / ``no_col`` variants; None = ``steps`` (trained alike)."""
+    batch_size: int = 256
+    """Free (posture, condition) pairs per step; as many colliding pairs for L_col."""
+    conditions_per_batch: int = 16
+    """Distinct training conditions per batch (their features are computed once each)."""
+    lr: float = 1e-4
+    """Adam learning rate of G, E and D (paper: not given)."""
+    betas: tuple[float, ...] = (0.5, 0.999)
+    """Adam betas (GAN practice; paper: not given)."""
+    lr_schedule: str = "constant"
+    """``constant`` or ``cosine`` (decay to ``lr_final_fraction`` * lr over the run)."""
+    lr_final_fraction: float = 0.05
+    """Final lr as a fraction of ``lr`` under the cosine schedule."""
+    d_steps: int = 1
+    """Discriminator updates per G/E update."""
+    gan_loss: str = "nonsaturating"
+    """Generator's GAN term: ``nonsaturating`` (-log D(G(z))) or ``minimax`` (log(1 - D(G(z))))."""
+    lambda_gan: float = 1.0
+    """lambda_GAN (paper: 1)."""
+    lambda_rec: float = 100.0
+    """lambda_rec (paper: 100)."""
+    lambda_map: float = 10.0
+    """lambda_map (paper: 10)."""
+    lambda_col: float = 100.0
+    """lambda_col for colliding postures that do not touch the shelf (paper: 100)."""
+    lambda_col_shelf: float = 1000.0
+    """lambda_col for postures that collide with the shelf (paper: 1000)."""
+    clearance_switch: float = 0.10
+    """Free postures nearer than this to the shelf (m) get lambda_rec = lambda_map = 0 (paper)."""
+    switch_rec: bool = True
+    """Apply the clearance switch to L_rec too (paper: yes); False = to L_map only (extension)."""
+    region_fraction: float = 0.0
+    """Extension: share of each batch's free postures drawn with the flange in or near the
+    start/goal regions (paper: 0, uniform)."""
+    line_fraction: float = 0.0
+    """Extension: share of G's z drawn on latent lines between encoded region postures."""
+    lambda_line: float = 0.0
+    """Extension: weight of a collision-classifier penalty on G(z) for z on those lines."""
+    lambda_map_final: float | None = None
+    """Extension: lambda_map decays (cosine) to this by the end of the run; None = constant."""
+    col_warmup_steps: int = 0
+    """Extension: lambda_GAN and lambda_col ramp up linearly over these first steps."""
+    seed: int = 0
+    """Seed of the weights, the batches and z."""
+    validate_every: int = 1000
+    """Steps between validations with the real collision checker (and a final one)."""
+    validation_conditions: int = 8
+    """Test conditions used by the validation (evenly spaced over the 110)."""
+    validation_samples: int = 256
+    """Uniform z per validation condition (and free postures for the reconstruction errors)."""
+    checkpoint_every: int = 1000
+    """Steps between resume checkpoints (checkpoints/<variant>/resume.pt)."""
+    threads: int = 1
+    """torch intra-op threads (two single-thread runs use 2 cores best)."""
+
+    def validate(self) -> None:
+        positive = {
+            "steps": self.steps,
+            "batch_size": self.batch_size,
+            "conditions_per_batch": self.conditions_per_batch,
+            "d_steps": self.d_steps,
+            "validate_every": self.validate_every,
+            "validation_conditions": self.validation_conditions,
+            "validation_samples": self.validation_samples,
+            "checkpoint_every": self.checkpoint_every,
+            "threads": self.threads,
+        }
+        for key, value in positive.items():
+            if value < 1:
+                raise InputError(f"params key train.{key}: expected >= 1, got {value}")
+        if self.ablation_steps is not None and self.ablation_steps < 1:
+            raise InputError("params key train.ablation_steps: expected null or >= 1")
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise InputError(
+                f"params key train.lr_schedule: expected constant or cosine, "
+                f"got {self.lr_schedule!r}"
+            )
+        if self.gan_loss not in ("nonsaturating", "minimax"):
+            raise InputError(
+                f"params key train.gan_loss: expected nonsaturating or minimax, "
+                f"got {self.gan_loss!r}"
+            )
+        for key in ("region_fraction", "line_fraction"):
+            if not 0.0 <= getattr(self, key) <= 1.0:
+                raise InputError(
+                    f"params key train.{key}: expected in [0, 1], got {getattr(self, key)}"
+                )
+        if len(self.betas) != 2:
+            raise InputError(f"params key train.betas: expected two numbers, got {self.betas}")
+
+
 def _check_type(section: str, name: str, value, annotation) -> object:
     """Coerce/validate one value against a (string) annotation; raise InputError on mismatch."""
     hint = annotation

@@ -1,4 +1,4 @@
-"""The training set (``collect`` stage): uniform random postures labelled for every training condition.
+"""The training set (`collect` stage): uniform random postures labelled per training condition.
 
 Layout of ``data/dataset/`` (a few compressed shards, not one file per sample):
 

@@ -97,7 +97,9 @@ class Condition:
         try:
             x, y, h = (float(p) for p in parts)
         except ValueError:
-            raise InputError(f"condition {text!r}: expected three numbers X,Y,H in metres") from None
+            raise InputError(
+                f"condition {text!r}: expected three numbers X,Y,H in metres"
+            ) from None
         return cls(x, y, h).validate()
 
 
@@ -215,8 +217,10 @@ def build_spec(condition: Condition) -> mujoco.MjSpec:
             margin=ENV_MARGIN,
             rgba=[0.65, 0.5, 0.35, 1.0],
         )
-    # The shoulder spins about the vertical axis a few mm above the pedestal: never a collision.
+    # The shoulder spins about the vertical axis 3 mm above the pedestal and 10 cm above the
+    # floor: never a collision, and a constant that would mask every other floor distance.
     spec.add_exclude(bodyname1="pedestal", bodyname2="shoulder_link")
+    spec.add_exclude(bodyname1="world", bodyname2="shoulder_link")
     return spec
 
 
