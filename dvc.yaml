@@ -23,3 +23,18 @@ stages:
     metrics:
       - metrics/collect.json:
           cache: false
+  queries:
+    cmd: python pipeline/queries.py
+    deps:
+      - pipeline/queries.py
+      - src/latentcgan/queries.py
+      - src/latentcgan/regions.py
+      - src/latentcgan/scene.py
+      - src/latentcgan/conditions.py
+    params:
+      - queries
+    outs:
+      - data/queries.npz
+    metrics:
+      - metrics/queries.json:
+          cache: false

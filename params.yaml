@@ -8,3 +8,19 @@ collect:
   workers: 2
   shard_size: 10000
   chunk_size: 500
+queries:
+  per_condition: 3
+  seed: 0
+  splits: [train, test, unused]
+  max_conditions: null
+  obstacle_margin: 0.05
+  self_margin: 0.02
+  max_samples: 200000
+  batch: 4096
+evaluate:
+  steps: 200
+  success_threshold: 0.05
+  dense_max_step: 0.01
+  wrong_condition: true
+  rerun_episodes: 12
+  threads: 1

@@ -4,3 +4,7 @@ collect:
   workers: 1
   shard_size: 200
   chunk_size: 100
+queries:
+  max_conditions: 2
+evaluate:
+  rerun_episodes: 2

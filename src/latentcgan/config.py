@@ -190,6 +190,100 @@ class TrainParams:
             raise InputError(f"params key train.betas: expected two numbers, got {self.betas}")
 
 
+@dataclass(frozen=True)
+class QueriesParams:
+    """The ``queries`` stage: start/goal pairs per grid condition (paper §Evaluation of
+    Adaptability; regions in ``regions.py``)."""
+
+    per_condition: int = 3
+    """Queries per condition (paper: 3): distinct region pairs drawn from the 6 possible."""
+    seed: int = 0
+    """Seed; each condition draws from SeedSequence([seed, grid index]) (independent of others)."""
+    splits: tuple[str, ...] = ("train", "test", "unused")
+    """Grid splits that get queries (unused = the extra held-out set)."""
+    max_conditions: int | None = None
+    """Only the first n conditions of each split (grid order); None = all (tiny profile: few)."""
+    obstacle_margin: float = 0.05
+    """Start/goal distance (m) to the shelf, floor and pedestal (paper: at least 5 cm)."""
+    self_margin: float = 0.02
+    """Start/goal distance (m) between non-adjacent links (5 cm is unsatisfiable on the UR5e)."""
+    max_samples: int = 200_000
+    """Uniform draws per condition before a region counts as unreachable (error)."""
+    batch: int = 4096
+    """Uniform draws per FK batch of the rejection sampler."""
+
+    def validate(self) -> None:
+        if not 1 <= self.per_condition <= 6:
+            raise InputError(
+                f"params key queries.per_condition: expected 1..6 (distinct pairs of 4 regions), "
+                f"got {self.per_condition}"
+            )
+        for split in self.splits:
+            if split not in ("train", "test", "unused"):
+                raise InputError(
+                    f"params key queries.splits: {split!r} is not one of train, test, unused"
+                )
+        if self.max_conditions is not None and self.max_conditions < 1:
+            raise InputError("params key queries.max_conditions: expected null or >= 1")
+        if self.max_samples < 1 or self.batch < 1:
+            raise InputError("params keys queries.max_samples/batch: expected >= 1")
+
+
+@dataclass(frozen=True)
+class EvaluateParams:
+    """The ``evaluate`` stage: straight latent lines (paper Table 1) and the wrong condition."""
+
+    steps: int = 200
+    """Postures per latent straight line (paper: 200)."""
+    success_threshold: float = 0.05
+    """Flange reconstruction error (m) below which start and goal count as reached (paper: 5 cm)."""
+    dense_max_step: float = 0.01
+    """Joint step (rad) of the dense re-check of successful paths between the 200 postures."""
+    wrong_condition: bool = True
+    """Also plan every test query with the mismatched depth image (paper: -18.5 points)."""
+    rerun_episodes: int = 12
+    """Episodes per variant recorded to logs/rerun (half successes, half failures if possible)."""
+    threads: int = 1
+    """torch intra-op threads."""
+
+    def validate(self) -> None:
+        if self.steps < 2:
+            raise InputError(f"params key evaluate.steps: expected >= 2, got {self.steps}")
+        if self.success_threshold <= 0 or self.dense_max_step <= 0:
+            raise InputError("params keys evaluate.success_threshold/dense_max_step: expected > 0")
+        if self.rerun_episodes < 0 or self.threads < 1:
+            raise InputError("params keys evaluate.rerun_episodes >= 0, evaluate.threads >= 1")
+
+
+@dataclass(frozen=True)
+class TrajectoryParams:
+    """Time parameterisation (SPEC §5): TOPP-RA under the UR5e's limits, verified on samples."""
+
+    velocity_limit: float = 3.141592653589793
+    """Joint speed limit (rad/s), every joint: 180 deg/s (UR5e user manual, technical specs)."""
+    acceleration_limit: float = 5.0
+    """Joint acceleration limit (rad/s^2): UR publishes none; 5 rad/s^2 is SPEC §5's choice."""
+    sample_rate_hz: float = 500.0
+    """Sampling rate of the trajectory (UR e-Series control rate, 500 Hz)."""
+    collision_step: float = 0.01
+    """Dense re-check of the samples: no joint moves more than this (rad) between checks."""
+    limit_tolerance: float = 1e-6
+    """Relative tolerance on the sampled speed/acceleration limits (|q'| <= limit x (1 + tol))."""
+    knot_step: float = 0.05
+    """Largest joint step (rad) between spline knots; halved when the spline leaves the path."""
+    max_refinements: int = 6
+    """Re-timings / knot halvings before a path counts as impossible to time."""
+
+    def validate(self) -> None:
+        for key in ("velocity_limit", "acceleration_limit", "sample_rate_hz", "collision_step"):
+            if not getattr(self, key) > 0:
+                raise InputError(f"params key trajectory.{key}: expected > 0")
+        if not 0 <= self.limit_tolerance < 0.1 or not self.knot_step > 0:
+            raise InputError("params keys trajectory.limit_tolerance in [0, 0.1), knot_step > 0")
+        if self.max_refinements < 0:
+            raise InputError("params key trajectory.max_refinements: expected >= 0")
+
+
 def _check_type(section: str, name: str, value, annotation) -> object:
     """Coerce/validate one value against a (string) annotation; raise InputError on mismatch."""
     hint = annotation
