@@ -231,6 +231,9 @@ class Scene:
         condition = condition or Condition(0.65, 0.0, 0.55)
         self.spec = build_spec(condition.validate())
         self.model = self.spec.compile()
+        # With margins, multi-contact CCD misreported a cylinder-cylinder penetration as +1.2 cm
+        # (1 of 50,000 random postures); single-contact CCD agrees with mj_geomDistance.
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
         self.data = mujoco.MjData(self.model)
         # A margin-free copy answers plain "does it collide?" queries ~3x faster (fewer contacts).
         self._bool_model = self.spec.compile()
@@ -246,6 +249,8 @@ class Scene:
         category[np.isin(m.geom_bodyid, self.robot_bodies)] = ROBOT
         category[m.geom_bodyid == self.shelf_body] = SHELF
         self.geom_category = category
+        # every contact involves a robot geom; its kind is the other geom's category
+        self.pair_kind = np.where(category[:, None] == ROBOT, category[None, :], category[:, None])
         self.robot_collision_geoms = np.flatnonzero(
             (category == ROBOT) & ((m.geom_contype != 0) | (m.geom_conaffinity != 0))
         )
@@ -287,26 +292,21 @@ class Scene:
         dist[:, ROBOT] = 0.0
         dist[:, ENV] = ENV_MARGIN
         dist[:, SHELF] = ENV_MARGIN
-        m, d, cat = self.model, self.data, self.geom_category
+        m, d, pair_kind = self.model, self.data, self.pair_kind
         qadr = self.joint_qpos
         for i in range(n):
             d.qpos[qadr] = thetas[i]
             mujoco.mj_kinematics(m, d)
             mujoco.mj_collision(m, d)
-            ncon = d.ncon
-            if ncon == 0:
+            if d.ncon == 0:
                 continue
-            con = d.contact
-            g = con.geom[:ncon]
-            dd = con.dist[:ncon]
-            c1, c2 = cat[g[:, 0]], cat[g[:, 1]]
-            # every contact involves a robot geom; its kind is the other side's category
-            kind = np.where(c1 == ROBOT, c2, c1)
+            con = d.contact  # arrays of length ncon
+            g = con.geom
             row = dist[i]
-            for k in (ROBOT, ENV, SHELF):
-                sel = dd[kind == k]
-                if sel.size:
-                    row[k] = min(row[k], sel.min())
+            # a handful of contacts: a Python loop beats per-kind numpy masks here (~1.5x)
+            for k, v in zip(pair_kind[g[:, 0], g[:, 1]].tolist(), con.dist.tolist(), strict=True):
+                if v < row[k]:
+                    row[k] = v
         result = CheckResult(
             self_collision=dist[:, ROBOT] < 0,
             env_collision=dist[:, ENV] < 0,
@@ -327,8 +327,8 @@ class Scene:
             d.qpos[qadr] = thetas[i]
             mujoco.mj_kinematics(m, d)
             mujoco.mj_collision(m, d)
-            ncon = d.ncon
-            out[i] = ncon > 0 and bool(d.contact.dist[:ncon].min() < 0)
+            # margin 0: MuJoCo reports only pairs at (or, rarely, a hair above) zero distance
+            out[i] = d.ncon > 0 and bool(d.contact.dist.min() < 0)
         return out
 
     def is_free(self, theta: np.ndarray) -> bool:
