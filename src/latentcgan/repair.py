@@ -165,3 +165,181 @@ def plan_ompl(
         path[0], path[-1] = start, goal  # exact ends (OMPL copies them; guard against drift)
     elapsed = time.perf_counter() - t0
     return OmplResult(path, elapsed, solve_s, checks, planner, str(status))
+
+
+# ----------------------------------------------------------------------------------- CAG
+def segment_collisions(
+    scene: Scene, path: np.ndarray, max_step: float = 0.01
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Dense check of every segment of a joint path (T, 6) in one pass.
+
+    Returns ``(waypoint_collides (T,), segment_collides (T-1,), checks)``: segment k collides when
+    any posture on [path[k], path[k+1]] does, sampled so that no joint moves more than
+    ``max_step`` rad between checked postures (the rule of :meth:`Scene.path_is_free`).
+    """
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    delta = np.diff(path, axis=0)  # (T-1, 6)
+    steps = np.maximum(1, np.ceil(np.abs(delta).max(axis=1) / max_step).astype(int))
+    seg = np.repeat(np.arange(len(delta)), steps)  # segment of each interpolated posture
+    offset = np.concatenate([[0], np.cumsum(steps)[:-1]])
+    frac = (np.arange(len(seg)) - np.repeat(offset, steps) + 1) / np.repeat(steps, steps)
+    inner = path[seg] + frac[:, None] * delta[seg]  # (N, 6), t in (0, 1], ends at path[k+1]
+    hit = scene.collides(np.concatenate([path[:1], inner]))
+    waypoint = np.empty(len(path), dtype=bool)
+    waypoint[0] = hit[0]
+    ends = np.cumsum(steps)  # index in ``inner`` + 1 of each segment's end posture
+    waypoint[1:] = hit[ends]
+    segment = np.zeros(len(delta), dtype=bool)
+    np.logical_or.at(segment, seg, hit[1:])
+    segment |= waypoint[:-1]
+    return waypoint, segment, len(hit)
+
+
+def colliding_stretches(segment_collides: np.ndarray) -> list[tuple[int, int]]:
+    """Waypoint index pairs (a, b) around each run of colliding segments: a is the start of the
+    run's first segment, b the end of its last (both free postures unless a run reaches an end)."""
+    bad = np.asarray(segment_collides, dtype=bool)
+    stretches = []
+    k = 0
+    while k < len(bad):
+        if bad[k]:
+            a = k
+            while k < len(bad) and bad[k]:
+                k += 1
+            stretches.append((a, k))
+        else:
+            k += 1
+    return stretches
+
+
+@dataclass(frozen=True)
+class CagResult:
+    """Outcome of the collision avoidance guarantee on one generated path."""
+
+    path: np.ndarray | None
+    """(T', 6) densely collision-free path from start to goal, or None when the repair failed."""
+    needed: bool
+    """True when the input path collided (a repair was attempted)."""
+    stretches: int
+    """Colliding stretches found (each replaced by an RRT-Connect path)."""
+    time_s: float
+    """Wall time: dense check + RRT-Connect per stretch + shortcut + dense verification."""
+    checks: int
+    """Single-posture collision checks, all steps together."""
+    status: str
+    """``free`` (no repair needed), ``repaired``, or why it failed."""
+
+    @property
+    def solved(self) -> bool:
+        return self.path is not None
+
+
+def _shortcut(scene, path, lo, hi, resolution, seed):
+    """OMPL's vertex-reducing shortcut (random pairs joined by straight, checked motions) on
+    ``path[lo:hi + 1]``; returns the new path and the validity checks it spent."""
+    ob, og, ou = _ompl()
+    checks = 0
+    q = np.empty(6)
+
+    def valid(state) -> bool:
+        nonlocal checks
+        checks += 1
+        for i in _JOINTS:
+            q[i] = state[i]
+        return not scene.collides(q)[0]
+
+    _seed(ou, seed)
+    space = ob.RealVectorStateSpace(6)
+    bounds = ob.RealVectorBounds(6)
+    for i in _JOINTS:
+        bounds.setLow(i, float(JOINT_LOWER[i]))
+        bounds.setHigh(i, float(JOINT_UPPER[i]))
+    space.setBounds(bounds)
+    info = ob.SpaceInformation(space)
+    info.setStateValidityChecker(valid)
+    info.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+    info.setup()
+    window = og.PathGeometric(info)
+    for posture in path[lo : hi + 1]:
+        s = space.allocState()
+        for i in _JOINTS:
+            s[i] = float(posture[i])
+        window.append(s)
+    og.PathSimplifier(info).reduceVertices(window)
+    kept = np.array(
+        [[window.getState(k)[i] for i in _JOINTS] for k in builtins.range(window.getStateCount())]
+    )
+    kept[0], kept[-1] = path[lo], path[hi]
+    return np.concatenate([path[:lo], kept, path[hi + 1 :]]), checks
+
+
+def cag_repair(
+    scene: Scene,
+    path: np.ndarray,
+    start: np.ndarray | None = None,
+    goal: np.ndarray | None = None,
+    timeout_s: float = 60.0,
+    seed: int = 0,
+    max_step: float = 0.01,
+    resolution: float = DEFAULT_RESOLUTION,
+    shortcut_margin: int = 10,
+    range: float | None = None,  # noqa: A002 - OMPL's name
+) -> CagResult:
+    """Make a generated joint path (T, 6) collision-free (paper §Collision Avoidance Guarantee).
+
+    With ``start``/``goal`` given, the exact postures are joined to the path's ends first (the
+    generator reproduces them only to within its reconstruction error). Then: dense check (no
+    joint moves more than ``max_step`` between checked postures); every colliding stretch,
+    between the free postures before and after it, is replaced by a seeded RRT-Connect path;
+    each repaired window plus ``shortcut_margin`` waypoints either side is shortcut; the joined
+    path is verified densely. A repair that cannot finish within ``timeout_s`` (all stretches
+    together) or fails verification returns ``path=None``: a failure, to be counted.
+    """
+    t0 = time.perf_counter()
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    parts = [path]
+    if start is not None and not np.array_equal(path[0], start):
+        parts.insert(0, np.asarray(start, dtype=float)[None])
+    if goal is not None and not np.array_equal(path[-1], goal):
+        parts.append(np.asarray(goal, dtype=float)[None])
+    path = np.concatenate(parts)
+    waypoint, segment, checks = segment_collisions(scene, path, max_step)
+
+    def result(p, needed, n, status):
+        return CagResult(p, needed, n, time.perf_counter() - t0, checks, status)
+
+    if waypoint[0] or waypoint[-1]:
+        return result(None, True, 0, ("start" if waypoint[0] else "goal") + " collides")
+    stretches = colliding_stretches(segment)
+    if not stretches:
+        return result(path, False, 0, "free")
+    pieces, windows, last = [], [], 0
+    length = 0
+    for n, (a, b) in enumerate(stretches):
+        left = timeout_s - (time.perf_counter() - t0)
+        if left <= 0:
+            return result(None, True, len(stretches), f"timeout before stretch {n}")
+        sub = plan_ompl(
+            scene, path[a], path[b], "rrtconnect", left, seed + n, range, resolution, simplify=True
+        )
+        checks += sub.checks
+        if not sub.solved:
+            return result(None, True, len(stretches), f"stretch {n}: RRT-Connect {sub.status}")
+        pieces.append(path[last:a])
+        length += a - last
+        windows.append((length, length + len(sub.path) - 1))
+        pieces.append(sub.path)
+        length += len(sub.path)
+        last = b + 1
+    pieces.append(path[last:])
+    joined = np.concatenate(pieces)
+    # shortcut from the last window back, so earlier window indices stay valid
+    for lo, hi in reversed(windows):
+        lo, hi = max(0, lo - shortcut_margin), min(len(joined) - 1, hi + shortcut_margin)
+        joined, spent = _shortcut(scene, joined, lo, hi, resolution, seed)
+        checks += spent
+    _, seg_after, spent = segment_collisions(scene, joined, max_step)
+    checks += spent
+    if seg_after.any():
+        return result(None, True, len(stretches), "repaired path failed dense verification")
+    return result(joined, True, len(stretches), "repaired")
