@@ -22,5 +22,5 @@ evaluate:
   success_threshold: 0.05
   dense_max_step: 0.01
   wrong_condition: true
-  rerun_episodes: 12
+  rerun_episodes: 6
   threads: 1

@@ -241,8 +241,9 @@ class EvaluateParams:
     """Joint step (rad) of the dense re-check of successful paths between the 200 postures."""
     wrong_condition: bool = True
     """Also plan every test query with the mismatched depth image (paper: -18.5 points)."""
-    rerun_episodes: int = 12
-    """Episodes per variant recorded to logs/rerun (half successes, half failures if possible)."""
+    rerun_episodes: int = 6
+    """Test episodes per variant recorded to logs/rerun (alternately successes and failures;
+    one ~2.6 MB .rrd each, the robot meshes dominate)."""
     threads: int = 1
     """torch intra-op threads."""
 
