@@ -116,6 +116,185 @@ def _cmd_check(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------------------ plan
+def _output_path(text: str, suffix: str, what: str) -> Path:
+    """An output path with the expected suffix whose folder can be created."""
+    path = Path(text)
+    if path.suffix.lower() != suffix:
+        raise InputError(f"{what} {text!r}: expected a file name ending in {suffix}")
+    if path.is_dir():
+        raise InputError(f"{what} {text!r}: is a directory, expected a file name")
+    return path
+
+
+def _model_file(text: str) -> Path:
+    """``--model``: a folder holding model.pt (models/<variant>) or the checkpoint itself."""
+    path = Path(text)
+    return path / "model.pt" if path.is_dir() or path.suffix != ".pt" else path
+
+
+def _add_plan(sub) -> None:
+    p = sub.add_parser(
+        "plan",
+        help="plan a collision-free, timed UR5e trajectory for one query -> MCAP (+ .rrd)",
+        description=(
+            "Answer one planning query for a shelf condition: latent-space planning with the "
+            "trained model (straight line or an optimised objective) repaired by CAG, or OMPL "
+            "RRT-Connect alone; then TOPP-RA timing under the UR5e limits (pi rad/s, 5 rad/s^2), "
+            "sampled at 500 Hz and re-checked for collisions. Writes an MCAP file that Foxglove "
+            "and Rerun open, and optionally a Rerun recording. Angles in radians."
+        ),
+    )
+    p.add_argument("--condition", required=True, metavar="X,Y,H", help="shelf x, y, h in metres")
+    p.add_argument("--start", required=True, metavar="Q1,...,Q6", help="start posture, radians")
+    p.add_argument("--goal", required=True, metavar="Q1,...,Q6", help="goal posture, radians")
+    p.add_argument(
+        "--objective",
+        default="none",
+        metavar="OBJ",
+        help="none (straight latent line), velocity, acceleration, jerk or mix (latent planner)",
+    )
+    p.add_argument("--planner", default="latent", metavar="NAME", help="latent or rrtconnect")
+    p.add_argument(
+        "--model", default="models/full", metavar="DIR", help="model folder or .pt (latent)"
+    )
+    p.add_argument("--out", required=True, metavar="FILE.mcap", help="MCAP file to write")
+    p.add_argument("--rrd", metavar="FILE.rrd", help="also write a Rerun recording")
+    p.add_argument(
+        "--iterations", type=int, default=500, metavar="N", help="Adam iterations (objective)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="OMPL seed (RRT-Connect, CAG)")
+    p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="planner time cap")
+    p.set_defaults(func=_cmd_plan)
+
+
+def _cmd_plan(args) -> int:
+    import hashlib
+
+    from latentcgan.config import PlanParams, TrajectoryParams
+    from latentcgan.export_mcap import ExportInfo, export_bytes
+    from latentcgan.files import write_bytes
+    from latentcgan.scene import Condition, Scene
+    from latentcgan.solve import OBJECTIVES, PLANNERS, PlanningError, check_query, solve_query
+    from latentcgan.trajectory import TrajectoryError
+
+    condition = Condition.parse(args.condition)
+    start = parse_posture(args.start, "start")
+    goal = parse_posture(args.goal, "goal")
+    if args.planner not in PLANNERS:
+        raise InputError(f"--planner {args.planner!r}: expected one of {', '.join(PLANNERS)}")
+    if args.objective not in OBJECTIVES:
+        raise InputError(f"--objective {args.objective!r}: expected one of {', '.join(OBJECTIVES)}")
+    if args.planner == "rrtconnect" and args.objective != "none":
+        raise InputError(f"--objective {args.objective}: needs --planner latent")
+    if not (np.isfinite(args.timeout) and args.timeout > 0):
+        raise InputError(f"--timeout {args.timeout}: expected a positive number of seconds")
+    if args.iterations < 0:
+        raise InputError(f"--iterations {args.iterations}: expected >= 0")
+    out = _output_path(args.out, ".mcap", "--out")
+    rrd = _output_path(args.rrd, ".rrd", "--rrd") if args.rrd else None
+    model = None
+    if args.planner == "latent":
+        from latentcgan.models import load_model
+
+        model = load_model(_model_file(args.model))
+    scene = Scene(condition)
+    start, goal = check_query(scene, start, goal)
+    depth = scene.depth_image()
+    params = PlanParams(timeout_s=float(args.timeout), seed=args.seed, iterations=args.iterations)
+    traj_params = TrajectoryParams()
+    try:
+        solution = solve_query(
+            scene, start, goal, args.planner, args.objective, model, depth, params, traj_params
+        )
+        info = ExportInfo(args.planner, args.objective, solution.extra)
+        data = export_bytes(scene, solution.trajectory, info, traj_params)
+    except (PlanningError, TrajectoryError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    if rrd is not None:
+        from latentcgan.record_rerun import record_trajectory
+
+        key = f"{args.condition}|{args.start}|{args.goal}|{args.planner}|{args.objective}"
+        record_trajectory(
+            rrd,
+            scene,
+            solution.trajectory,
+            solution.joint_path,
+            depth,
+            recording_id="plan-" + hashlib.sha256(key.encode()).hexdigest()[:16],
+            latent_path=solution.latent_path,
+        )
+    write_bytes(out, data)
+    print(
+        f"query: condition {condition.x:g},{condition.y:g},{condition.h:g}, planner "
+        f"{args.planner}, objective {args.objective}"
+    )
+    print(solution.summary())
+    print(f"wrote {out}" + (f" and {rrd}" if rrd else ""))
+    return 0
+
+
+# ------------------------------------------------------------------------------------ show
+#: Default posture of ``show``: upright, clear of the shelf (UR's "home" with the wrist down).
+SHOW_POSTURE = "0,-1.5707963,0,-1.5707963,0,0"
+
+
+def _add_show(sub) -> None:
+    p = sub.add_parser(
+        "show",
+        help="write a Rerun recording of a shelf condition (robot, shelf, depth image)",
+        description=(
+            "Write a Rerun recording (.rrd) of the scene for one shelf condition: the UR5e's "
+            "meshes at a posture, the shelf, and the 60 x 80 depth image the networks see. "
+            "Open it with `rerun FILE.rrd`."
+        ),
+    )
+    p.add_argument("--condition", required=True, metavar="X,Y,H", help="shelf x, y, h in metres")
+    p.add_argument(
+        "--posture", default=SHOW_POSTURE, metavar="Q1,...,Q6", help="radians (default: upright)"
+    )
+    p.add_argument("--out", required=True, metavar="FILE.rrd", help="Rerun recording to write")
+    p.set_defaults(func=_cmd_show)
+
+
+def _cmd_show(args) -> int:
+    from latentcgan.record_rerun import record_scene
+    from latentcgan.scene import Condition, Scene
+
+    condition = Condition.parse(args.condition)
+    theta = parse_posture(args.posture)
+    out = _output_path(args.out, ".rrd", "--out")
+    scene = Scene(condition)
+    key = f"show|{condition.x:g},{condition.y:g},{condition.h:g}|{args.posture}"
+    import hashlib
+
+    record_scene(
+        out,
+        scene,
+        theta,
+        scene.depth_image(),
+        "show-" + hashlib.sha256(key.encode()).hexdigest()[:16],
+    )
+    r = scene.check(theta)
+    kinds = [
+        k
+        for k, f in (
+            ("self", r.self_collision),
+            ("env", r.env_collision),
+            ("shelf", r.shelf_collision),
+        )
+        if f
+    ]
+    state = (
+        f"collides ({', '.join(kinds)})" if kinds else f"free, clearance {float(r.clearance):.3f} m"
+    )
+    print(
+        f"wrote {out}: condition {condition.x:g},{condition.y:g},{condition.h:g}, posture {state}"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="latentcgan",
@@ -127,11 +306,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"latentcgan {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_check(sub)
+    _add_plan(sub)
+    _add_show(sub)
     return parser
 
 
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--goal -0.9,1.2,...`` -> ``--goal=-0.9,1.2,...``: argparse would take a value that
+    starts with ``-`` and is not a plain number for an option; angle lists often do."""
+    out: list[str] = []
+    for tok in argv:
+        prev = out[-1] if out else ""
+        if (
+            len(tok) > 1
+            and tok[0] == "-"
+            and (tok[1].isdigit() or tok[1] == ".")
+            and prev.startswith("--")
+            and "=" not in prev
+        ):
+            out[-1] = f"{prev}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(_join_negative_values(argv))
     try:
         return int(args.func(args) or 0)
     except InputError as exc:

@@ -285,6 +285,53 @@ class TrajectoryParams:
             raise InputError("params key trajectory.max_refinements: expected >= 0")
 
 
+@dataclass(frozen=True)
+class PlanParams:
+    """How one query is answered (``latentcgan plan``, the ``export`` stage); paper values."""
+
+    steps: int = 200
+    """Waypoints of the latent path (paper: 200)."""
+    iterations: int = 500
+    """Adam iterations when an objective is optimised (paper: 500-2,500)."""
+    lr: float = 0.01
+    """Adam learning rate on the latent waypoints."""
+    alpha: float = 0.5
+    """Weight of sum ||a||^2 in the ``mix`` objective (paper: 0.5)."""
+    beta: float = 0.5
+    """Weight of sum ||j||^2 in the ``mix`` objective (paper: 0.5)."""
+    timeout_s: float = 60.0
+    """RRT-Connect / CAG time cap per query (paper: 60 s = failure)."""
+    seed: int = 0
+    """OMPL seed (RRT-Connect and CAG are repeatable with it)."""
+
+    def validate(self) -> None:
+        if self.steps < 2 or self.iterations < 0 or not self.lr > 0 or not self.timeout_s > 0:
+            raise InputError("params keys plan.steps >= 2, iterations >= 0, lr > 0, timeout_s > 0")
+
+
+@dataclass(frozen=True)
+class ExportParams:
+    """The ``export`` stage: sample trajectories (MCAP) and their Rerun recordings."""
+
+    conditions: int = 3
+    """Test conditions (the first n with queries, grid order) whose queries are all exported."""
+    planner: str = "latent"
+    """``latent`` (the paper's planner with the ``full`` model) or ``rrtconnect``."""
+    objectives: tuple[str, ...] = ("none", "mix")
+    """Objectives per query for the latent planner: ``none`` = straight line, else Adam."""
+    rrd: bool = True
+    """Also write one .rrd per trajectory under logs/rerun/export/."""
+
+    def validate(self) -> None:
+        if self.conditions < 1:
+            raise InputError("params key export.conditions: expected >= 1")
+        if self.planner not in ("latent", "rrtconnect"):
+            raise InputError("params key export.planner: expected latent or rrtconnect")
+        allowed = ("none", "velocity", "acceleration", "jerk", "mix")
+        if not self.objectives or any(o not in allowed for o in self.objectives):
+            raise InputError(f"params key export.objectives: expected a list of {allowed}")
+
+
 def _check_type(section: str, name: str, value, annotation) -> object:
     """Coerce/validate one value against a (string) annotation; raise InputError on mismatch."""
     hint = annotation
