@@ -38,3 +38,68 @@ stages:
     metrics:
       - metrics/queries.json:
           cache: false
+  optimize:
+    cmd: python pipeline/optimize.py
+    deps:
+      - pipeline/optimize.py
+      - src/latentcgan/table2.py
+      - src/latentcgan/table3.py
+      - src/latentcgan/planning.py
+      - src/latentcgan/repair.py
+      - src/latentcgan/episodes.py
+      - src/latentcgan/models.py
+      - src/latentcgan/queries.py
+      - src/latentcgan/scene.py
+      - data/queries.npz
+      - data/conditions.npz
+      - models/${optimize.variant}/model.pt
+    params:
+      - optimize
+    outs:
+      - reports/table2.md:
+          cache: false
+      - reports/figures/optimize_profiles.png:
+          cache: false
+      - logs/episodes/optimize.mcap:
+          cache: false
+    metrics:
+      - metrics/optimize.json:
+          cache: false
+    plots:
+      - plots/optimize/convergence.json:
+          cache: false
+          x: iteration
+          y: relative_cost
+  timing:
+    # Wall-clock timings: metrics/timing.json records the machine; rerun with
+    # `dvc repro -f timing` (or --no-run-cache) to measure afresh instead of restoring.
+    cmd: python pipeline/timing.py
+    deps:
+      - pipeline/timing.py
+      - src/latentcgan/table3.py
+      - src/latentcgan/planning.py
+      - src/latentcgan/repair.py
+      - src/latentcgan/episodes.py
+      - src/latentcgan/models.py
+      - src/latentcgan/queries.py
+      - src/latentcgan/scene.py
+      - data/queries.npz
+      - data/conditions.npz
+      - models/${timing.variant}/model.pt
+    params:
+      - timing
+    outs:
+      - reports/table3.md:
+          cache: false
+      - reports/figures/timing_growth.png:
+          cache: false
+      - logs/episodes/timing.mcap:
+          cache: false
+    metrics:
+      - metrics/timing.json:
+          cache: false
+    plots:
+      - plots/timing/growth.json:
+          cache: false
+          x: difficulty_checks
+          y: time_ms

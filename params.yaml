@@ -24,3 +24,33 @@ evaluate:
   wrong_condition: true
   rerun_episodes: 6
   threads: 1
+optimize:
+  variant: full
+  objectives: [velocity, acceleration, jerk, mix]
+  steps: 200
+  iterations: 500
+  lr: 0.0003
+  schedule: cosine
+  alpha: 0.5
+  beta: 0.5
+  collision_weight: 1.0
+  collision_objective: velocity
+  dense_max_step: 0.01
+  max_queries: null
+  batch_paths: null
+  threads: 1
+timing:
+  variant: full
+  queries_per_pair: 8
+  trials: 3
+  timeout_s: 5.0
+  cag_timeout_s: 5.0
+  steps: 200
+  success_threshold: 0.05
+  dense_max_step: 0.01
+  resolution: 0.01
+  range: null
+  simplify: true
+  shortcut_margin: 10
+  seed: 0
+  threads: 1

@@ -8,3 +8,12 @@ queries:
   max_conditions: 2
 evaluate:
   rerun_episodes: 2
+optimize:
+  iterations: 20
+  steps: 40
+timing:
+  queries_per_pair: 1
+  trials: 2
+  timeout_s: 2.0
+  cag_timeout_s: 2.0
+  steps: 40

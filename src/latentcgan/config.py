@@ -332,6 +332,109 @@ class ExportParams:
             raise InputError(f"params key export.objectives: expected a list of {allowed}")
 
 
+@dataclass(frozen=True)
+class OptimizeParams:
+    """The ``optimize`` stage (paper Table 2): Adam on latent paths of the test queries."""
+
+    variant: str = "full"
+    """Model variant whose G optimises the paths (models/<variant>/model.pt)."""
+    objectives: tuple[str, ...] = ("velocity", "acceleration", "jerk", "mix")
+    """Objectives optimised, each from the straight latent line (paper: v, a, j, mix)."""
+    steps: int = 200
+    """Waypoints per latent path (paper: 200)."""
+    iterations: int = 500
+    """Adam iterations, all paths as one batch (paper: 500 to 2,500)."""
+    lr: float = 3e-4
+    """Adam learning rate on the latent waypoints (paper: not given; tuned, see planning.py)."""
+    schedule: str = "cosine"
+    """Learning-rate schedule over the iterations: ``cosine`` (to zero) or ``constant``."""
+    alpha: float = 0.5
+    """Weight of sum ||a||^2 in ``mix`` (paper: 0.5)."""
+    beta: float = 0.5
+    """Weight of sum ||j||^2 in ``mix`` (paper: 0.5)."""
+    collision_weight: float = 1.0
+    """Weight of the discriminator-logit collision term in the extra run; 0 skips that run."""
+    collision_objective: str = "velocity"
+    """Objective the collision term is added to (compared with the same objective alone)."""
+    dense_max_step: float = 0.01
+    """Joint step (rad) of the dense collision check of every path before and after."""
+    max_queries: int | None = None
+    """Test queries used (the first n in grid order); None = all (paper: 330)."""
+    batch_paths: int | None = None
+    """Paths per Adam batch; None = all at once (lower it only if memory runs short)."""
+    threads: int = 1
+    """torch intra-op threads."""
+
+    def validate(self) -> None:
+        allowed = ("velocity", "acceleration", "jerk", "mix")
+        if not self.objectives or any(o not in allowed for o in self.objectives):
+            raise InputError(f"params key optimize.objectives: expected a list of {allowed}")
+        if self.collision_objective not in allowed:
+            raise InputError(f"params key optimize.collision_objective: expected one of {allowed}")
+        if self.steps < 4 or self.iterations < 0 or not self.lr > 0:
+            raise InputError("params keys optimize.steps >= 4, iterations >= 0, lr > 0")
+        if self.schedule not in ("cosine", "constant"):
+            raise InputError("params key optimize.schedule: expected cosine or constant")
+        if self.collision_weight < 0 or self.dense_max_step <= 0 or self.threads < 1:
+            raise InputError(
+                "params keys optimize.collision_weight >= 0, dense_max_step > 0, threads >= 1"
+            )
+        for key in ("max_queries", "batch_paths"):
+            value = getattr(self, key)
+            if value is not None and value < 1:
+                raise InputError(f"params key optimize.{key}: expected null or >= 1")
+
+
+@dataclass(frozen=True)
+class TimingParams:
+    """The ``timing`` stage (paper Table 3): ours vs OMPL RRT / RRT-Connect, side by side."""
+
+    variant: str = "full"
+    """Model variant of "Ours" (models/<variant>/model.pt)."""
+    queries_per_pair: int | None = None
+    """Test queries per start-goal region pair (the first n in grid order); None = all 330."""
+    trials: int = 3
+    """Trials per method and query (paper: 3; RRT, RRT-Connect and CAG seeded per trial)."""
+    timeout_s: float = 60.0
+    """Cap per RRT / RRT-Connect query; beyond it a failure (paper: 60 s)."""
+    cag_timeout_s: float = 60.0
+    """Cap of the CAG repair of one path (all its stretches together); beyond it a failure."""
+    steps: int = 200
+    """Waypoints of the latent straight line (paper: 200)."""
+    success_threshold: float = 0.05
+    """Flange reconstruction error (m) for "Ours w/o CAG" to count start/goal reached (5 cm)."""
+    dense_max_step: float = 0.01
+    """Joint step (rad) of the dense path check (ours, CAG and the verification of OMPL paths)."""
+    resolution: float = 0.01
+    """OMPL motion-check step, rad of L2 joint distance (OMPL default 1 % of extent = 0.136)."""
+    range: float | None = None
+    """RRT / RRT-Connect maximum edge length (rad); None = OMPL default (0.2 x extent = 2.72)."""
+    simplify: bool = True
+    """OMPL path simplification after RRT / RRT-Connect, inside the timed region (MoveIt does)."""
+    shortcut_margin: int = 10
+    """CAG shortcuts each repaired stretch plus this many generated waypoints either side."""
+    seed: int = 0
+    """Base OMPL seed; trial k of a query uses seed + k."""
+    threads: int = 1
+    """torch intra-op threads (the machine has 2 cores shared by everyone)."""
+
+    def validate(self) -> None:
+        if self.queries_per_pair is not None and self.queries_per_pair < 1:
+            raise InputError("params key timing.queries_per_pair: expected null or >= 1")
+        if self.trials < 1 or self.steps < 2 or self.threads < 1 or self.shortcut_margin < 0:
+            raise InputError(
+                "params keys timing.trials >= 1, steps >= 2, threads >= 1, shortcut_margin >= 0"
+            )
+        if not (self.timeout_s > 0 and self.cag_timeout_s > 0):
+            raise InputError("params keys timing.timeout_s, timing.cag_timeout_s: expected > 0")
+        if not (self.success_threshold > 0 and self.dense_max_step > 0 and self.resolution > 0):
+            raise InputError(
+                "params keys timing.success_threshold, dense_max_step, resolution: expected > 0"
+            )
+        if self.range is not None and not self.range > 0:
+            raise InputError("params key timing.range: expected null or > 0")
+
+
 def _check_type(section: str, name: str, value, annotation) -> object:
     """Coerce/validate one value against a (string) annotation; raise InputError on mismatch."""
     hint = annotation
