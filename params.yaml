@@ -54,3 +54,24 @@ timing:
   shortcut_margin: 10
   seed: 0
   threads: 1
+# Time parameterisation (config.TrajectoryParams): TOPP-RA under the UR5e limits, 500 Hz samples.
+trajectory:
+  velocity_limit: 3.141592653589793
+  acceleration_limit: 5.0
+  sample_rate_hz: 500.0
+  collision_step: 0.01
+  limit_tolerance: 1.0e-06
+  knot_step: 0.05
+  max_refinements: 6
+# One query end to end (config.PlanParams): `latentcgan plan` defaults and the export stage.
+plan:
+  steps: 200
+  iterations: 500
+  timeout_s: 60.0
+  seed: 0
+# Sample trajectories (config.ExportParams): exports/*.mcap and logs/rerun/export/*.rrd.
+export:
+  conditions: 3
+  planner: latent
+  objectives: [none, mix]
+  rrd: true

@@ -17,3 +17,9 @@ timing:
   timeout_s: 2.0
   cag_timeout_s: 2.0
   steps: 40
+plan:
+  steps: 40
+  iterations: 20
+  timeout_s: 10.0
+export:
+  conditions: 1

@@ -292,21 +292,17 @@ class PlanParams:
     steps: int = 200
     """Waypoints of the latent path (paper: 200)."""
     iterations: int = 500
-    """Adam iterations when an objective is optimised (paper: 500-2,500)."""
-    lr: float = 0.01
-    """Adam learning rate on the latent waypoints."""
-    alpha: float = 0.5
-    """Weight of sum ||a||^2 in the ``mix`` objective (paper: 0.5)."""
-    beta: float = 0.5
-    """Weight of sum ||j||^2 in the ``mix`` objective (paper: 0.5)."""
+    """Adam iterations when an objective is optimised (paper: 500-2,500); learning rate,
+    schedule and the mix weights are ``planning.plan_latent``'s defaults (paper alpha = beta =
+    0.5)."""
     timeout_s: float = 60.0
     """RRT-Connect / CAG time cap per query (paper: 60 s = failure)."""
     seed: int = 0
     """OMPL seed (RRT-Connect and CAG are repeatable with it)."""
 
     def validate(self) -> None:
-        if self.steps < 2 or self.iterations < 0 or not self.lr > 0 or not self.timeout_s > 0:
-            raise InputError("params keys plan.steps >= 2, iterations >= 0, lr > 0, timeout_s > 0")
+        if self.steps < 2 or self.iterations < 0 or not self.timeout_s > 0:
+            raise InputError("params keys plan.steps >= 2, iterations >= 0, timeout_s > 0")
 
 
 @dataclass(frozen=True)

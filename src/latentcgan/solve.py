@@ -148,9 +148,6 @@ def solve_query(
             objective=None if objective == "none" else objective,
             steps=params.steps,
             iterations=params.iterations,
-            lr=params.lr,
-            alpha=params.alpha,
-            beta=params.beta,
         )
         stages = ["E (start, goal)", f"latent line ({params.steps} waypoints)"]
         if objective != "none":

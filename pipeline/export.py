@@ -1,0 +1,17 @@
+"""DVC stage `export`: sample trajectories -> exports/*.mcap, logs/rerun/export/*.rrd,
+exports/index.json, metrics/export.json."""
+
+import torch
+
+from latentcgan.config import ExportParams, PlanParams, TrajectoryParams, load_section
+from latentcgan.exports import export_samples
+from latentcgan.files import write_json
+
+if __name__ == "__main__":
+    torch.set_num_threads(1)
+    metrics = export_samples(
+        load_section("export", ExportParams),
+        load_section("plan", PlanParams),
+        load_section("trajectory", TrajectoryParams),
+    )
+    write_json("metrics/export.json", metrics)
