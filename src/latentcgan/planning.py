@@ -123,6 +123,12 @@ def generate_paths(
     return (out.clamp(0.0, 1.0) * _RANGE + _LOWER).reshape(b, t, 6)
 
 
+def joint_array(theta: torch.Tensor) -> np.ndarray:
+    """A joint path tensor as float64 radians, clipped to the joint ranges (float32 rounding of
+    G's clamped output can land 1e-7 rad outside them)."""
+    return np.clip(theta.detach().double().numpy(), JOINT_LOWER, JOINT_UPPER)
+
+
 def encode_postures(
     encoder: torch.nn.Module, theta, gates: list[torch.Tensor], index: torch.Tensor
 ) -> torch.Tensor:
@@ -249,7 +255,7 @@ def optimize_latent_paths(
                 p.requires_grad_(flag)
     return OptimizeResult(
         latent_path=z.double().numpy(),
-        joint_path=theta.double().numpy(),
+        joint_path=joint_array(theta),
         cost=cost.double().numpy(),
         history=np.array(history),
         seconds=time.perf_counter() - t0,
@@ -309,7 +315,7 @@ def plan_latent(
         with torch.no_grad():
             theta = generate_paths(model.generator, line, g_gates, index)
         z, cost = line, None
-        theta_np = theta[0].double().numpy()
+        theta_np = joint_array(theta[0])
         z_np = z[0].double().numpy()
     else:
         d_gates = condition_gates(model.discriminator, depth) if collision_weight > 0 else None

@@ -296,7 +296,8 @@ def cag_repair(
     together) or fails verification returns ``path=None``: a failure, to be counted.
     """
     t0 = time.perf_counter()
-    path = np.atleast_2d(np.asarray(path, dtype=float))
+    # generated paths may sit 1e-7 rad outside the ranges (float32): clip, don't reject
+    path = np.clip(np.atleast_2d(np.asarray(path, dtype=float)), JOINT_LOWER, JOINT_UPPER)
     parts = [path]
     if start is not None and not np.array_equal(path[0], start):
         parts.insert(0, np.asarray(start, dtype=float)[None])
@@ -319,8 +320,9 @@ def cag_repair(
         left = timeout_s - (time.perf_counter() - t0)
         if left <= 0:
             return result(None, True, len(stretches), f"timeout before stretch {n}")
+        # no OMPL simplification here: the shortcut below covers the stretch and its seams
         sub = plan_ompl(
-            scene, path[a], path[b], "rrtconnect", left, seed + n, range, resolution, simplify=True
+            scene, path[a], path[b], "rrtconnect", left, seed + n, range, resolution, simplify=False
         )
         checks += sub.checks
         if not sub.solved:

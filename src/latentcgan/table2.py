@@ -27,6 +27,7 @@ from latentcgan.planning import (
     cost_terms,
     encode_postures,
     generate_paths,
+    joint_array,
     latent_line,
     optimize_latent_paths,
 )
@@ -93,7 +94,7 @@ def run_optimize(
     z_g = encode_postures(model.encoder, queries.goal, e_gates, index_t).clamp(0, 1)
     line = latent_line(z_s, z_g, params.steps)  # (B, T, 6)
     with torch.no_grad():
-        theta = generate_paths(model.generator, line, g_gates, index_t).double().numpy()
+        theta = joint_array(generate_paths(model.generator, line, g_gates, index_t))
     sets = [
         PathSet(
             "none",

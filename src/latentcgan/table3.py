@@ -36,7 +36,13 @@ import torch
 
 from latentcgan.config import TimingParams
 from latentcgan.episodes import EpisodeLogger, RecordType
-from latentcgan.planning import condition_gates, encode_postures, generate_paths, latent_line
+from latentcgan.planning import (
+    condition_gates,
+    encode_postures,
+    generate_paths,
+    joint_array,
+    latent_line,
+)
 from latentcgan.queries import Queries
 from latentcgan.repair import cag_repair, plan_ompl, segment_collisions
 from latentcgan.scene import Condition, Scene
@@ -185,7 +191,7 @@ class LatentTimer:
             theta = generate_paths(
                 self.model.generator, latent_line(z[:1], z[1:], self.params.steps), g_gates, index
             )[0]
-        path = theta.double().numpy()
+        path = joint_array(theta)
         t2 = time.perf_counter()
         return path, t1 - t0, t2 - t1
 
@@ -333,6 +339,9 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
             "time_ms_all": _stats([1e3 * t.time_s for t in items]),
             "length_m": _stats([t.length for t in ok]),
             "checks": _stats([t.checks for t in items]),
+            "solve_only_ms": _stats(
+                [1e3 * t.detail["solve_s"] for t in ok if "solve_s" in t.detail]
+            ),
         }
 
     out: dict = {"pairs": {}, "overall": {}}
@@ -531,6 +540,14 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         + (f" ({', '.join(metrics['cag']['statuses'])})" if metrics["cag"]["statuses"] else "")
         + f". RRT timeouts: {metrics['rrt_timeouts']}, RRT-Connect timeouts: "
         f"{metrics['rrtconnect_timeouts']}.",
+        "",
+        "OMPL solve alone, without setup and simplification (median ms over successful trials): "
+        + ", ".join(
+            f"{METHOD_LABELS[m]} {metrics['overall'][m]['solve_only_ms']['median']:.2f}"
+            for m in ("rrt", "rrtconnect")
+            if metrics["overall"][m]["solve_only_ms"]["median"] is not None
+        )
+        + ". CAG plans each stretch without OMPL's simplification and shortcuts the window.",
         "",
         "Median time of Ours / median of RRT-Connect: "
         + ("–" if ratio is None else f"{ratio:.2f}")
