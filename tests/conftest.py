@@ -48,6 +48,9 @@ def copy_repo(dest: Path, profile: str | None = "tiny") -> Path:
     }
     env["GIT_COMMITTER_EMAIL"] = "t@t"
     subprocess.run(["git", "init", "-q"], cwd=dest, check=True, env=env)
+    # DVCLive and `dvc exp` want a commit to hang their results on
+    subprocess.run(["git", "add", "-A"], cwd=dest, check=True, env=env)
+    subprocess.run(["git", "commit", "-qm", "copy"], cwd=dest, check=True, env=env)
     if profile:
         run_in(
             dest,
