@@ -38,6 +38,45 @@ stages:
     metrics:
       - metrics/queries.json:
           cache: false
+  evaluate:
+    foreach: [full, no_map, no_col]
+    do:
+      cmd: python pipeline/evaluate.py ${item}
+      deps:
+        - pipeline/evaluate.py
+        - src/latentcgan/evaluate.py
+        - src/latentcgan/episodes.py
+        - src/latentcgan/record_episodes.py
+        - src/latentcgan/record_rerun.py
+        - src/latentcgan/queries.py
+        - src/latentcgan/models.py
+        - src/latentcgan/scene.py
+        - src/latentcgan/conditions.py
+        - data/queries.npz
+        - data/conditions.npz
+        - models/${item}/model.pt
+      params:
+        - evaluate
+      outs:
+        - logs/episodes/evaluate_${item}.mcap:
+            cache: false
+        - logs/rerun/evaluate_${item}:
+            cache: false
+      metrics:
+        - metrics/evaluate/${item}.json:
+            cache: false
+  table1:
+    cmd: python pipeline/table1.py
+    deps:
+      - pipeline/table1.py
+      - src/latentcgan/table1.py
+      - src/latentcgan/evaluate.py
+      - metrics/evaluate/full.json
+      - metrics/evaluate/no_map.json
+      - metrics/evaluate/no_col.json
+    outs:
+      - reports/table1.md:
+          cache: false
   optimize:
     cmd: python pipeline/optimize.py
     deps:
