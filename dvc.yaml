@@ -23,6 +23,33 @@ stages:
     metrics:
       - metrics/collect.json:
           cache: false
+  train:
+    foreach: [full, no_map, no_col]
+    do:
+      cmd: python pipeline/train.py ${item}
+      deps:
+        - pipeline/train.py
+        - src/latentcgan/train.py
+        - src/latentcgan/models.py
+        - src/latentcgan/losses.py
+        - src/latentcgan/quality.py
+        - src/latentcgan/regions.py
+        - src/latentcgan/scene.py
+        - src/latentcgan/conditions.py
+        - src/latentcgan/dataset.py
+        - data/dataset
+        - data/conditions.npz
+      params:
+        - model
+        - train
+      outs:
+        - models/${item}/model.pt
+        # persist: an interrupted run resumes (checkpoints/) and its DVCLive curves continue
+        - logs/train/${item}:
+            persist: true
+      metrics:
+        - metrics/train/${item}.json:
+            cache: false
   queries:
     cmd: python pipeline/queries.py
     deps:
@@ -142,3 +169,10 @@ stages:
           cache: false
           x: difficulty_checks
           y: time_ms
+plots:
+  - logs/train/full/plots/metrics:
+      x: step
+  - logs/train/no_map/plots/metrics:
+      x: step
+  - logs/train/no_col/plots/metrics:
+      x: step

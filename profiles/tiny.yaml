@@ -4,6 +4,20 @@ collect:
   workers: 1
   shard_size: 200
   chunk_size: 100
+model:
+  trunk: [16, 16, 16, 16, 16, 16, 16]
+  conv_channels: [2, 2, 2, 2, 2]
+  obs_width: 16
+train:
+  steps: 12
+  ablation_steps: 6
+  batch_size: 32
+  conditions_per_batch: 4
+  validate_every: 6
+  validation_conditions: 1
+  validation_samples: 16
+  checkpoint_every: 5
+  quality_conditions: 2
 queries:
   max_conditions: 2
 evaluate:

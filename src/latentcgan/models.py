@@ -61,6 +61,12 @@ class ConditionFeatures(nn.Module):
             for w in gate_widths
         )
 
+        # Gates start near 1 (BN shift 1 before the LeakyReLU), so that at init the three
+        # products pass the trunk's signal through instead of shrinking it ~0.25^3 (not in the
+        # paper, which gives no initialisation; the architecture is unchanged).
+        for head in self.heads:
+            nn.init.ones_(head[1].bias)
+
     def forward(self, depth: torch.Tensor) -> list[torch.Tensor]:
         h = self.conv(depth).flatten(1)  # (K, 1120)
         h = self.fc_obs0(h)  # (K, obs_width)

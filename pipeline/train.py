@@ -1,0 +1,22 @@
+"""DVC stage `train@<variant>`: models/<variant>/model.pt, logs/train/<variant>/, metrics/train/."""
+
+import sys
+
+from latentcgan.config import ModelParams, TrainParams, load_section
+from latentcgan.dataset import load_dataset
+from latentcgan.files import load_npz, write_json
+from latentcgan.train import train
+
+if __name__ == "__main__":
+    variant = sys.argv[1]
+    metrics = train(
+        load_section("model", ModelParams),
+        load_section("train", TrainParams),
+        variant,
+        load_dataset("data/dataset"),
+        load_npz("data/conditions.npz")["depth"],
+        out_model=f"models/{variant}/model.pt",
+        log_dir=f"logs/train/{variant}",
+        checkpoint=f"checkpoints/{variant}/resume.pt",
+    )
+    write_json(f"metrics/train/{variant}.json", metrics)
