@@ -21,7 +21,17 @@ from latentcgan.planning import (
 # every joint moves (an untrained G barely mixes its inputs, so this makes every cost non-zero)
 START = np.array([0.8, -0.5, 1.0, -1.0, 1.0, 0.5])
 GOAL = np.array([-0.8, -1.2, 1.8, -2.0, -1.0, -0.5])
+STEPS = 80  # waypoints (paper: 200; fewer keep the tests fast)
 COST_KEY = {"velocity": "v", "acceleration": "a", "jerk": "j"}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """The machine's 2 cores are shared: torch's default of 2 threads thrashes under load."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +64,10 @@ def test_latent_line_is_evenly_spaced_with_exact_ends():
 
 @pytest.mark.parametrize("objective", OBJECTIVES)
 def test_each_objective_lowers_its_cost_with_ends_unchanged(model, depth, objective):
-    line = plan_latent(model, depth, START, GOAL)
-    opt = plan_latent(model, depth, START, GOAL, objective=objective, iterations=150, lr=3e-4)
+    line = plan_latent(model, depth, START, GOAL, steps=STEPS)
+    opt = plan_latent(
+        model, depth, START, GOAL, objective=objective, iterations=150, lr=3e-4, steps=STEPS
+    )
     before, after = cost_terms(line.joint_path), cost_terms(opt.joint_path)
     if objective == "mix":
         c0 = before["v"] + 0.5 * before["a"] + 0.5 * before["j"]
@@ -76,9 +88,9 @@ def test_user_cost_is_honoured(model, depth):
     def wrist2_near_half(theta):  # (T, 6) radians
         return ((theta[:, 4] - target) ** 2).sum()
 
-    line = plan_latent(model, depth, START, GOAL)
+    line = plan_latent(model, depth, START, GOAL, steps=STEPS)
     opt = plan_latent(
-        model, depth, START, GOAL, objective=wrist2_near_half, iterations=100, lr=3e-3
+        model, depth, START, GOAL, objective=wrist2_near_half, iterations=100, lr=3e-3, steps=STEPS
     )
     before = float(((line.joint_path[:, 4] - 0.5) ** 2).sum())
     after = float(((opt.joint_path[:, 4] - 0.5) ** 2).sum())
