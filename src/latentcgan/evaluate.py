@@ -254,11 +254,15 @@ def evaluate_model(
             for e in plan_queries(model, scene, sub, depth, params, pairing)
         ]
         w = summarize(wrong, params.success_threshold)
-        matched = metrics["splits"]["test"]["success_pct"]
+        matched = {e.query: e.success for e in episodes}
+        lost = sum(matched[e.query] and not e.success for e in wrong)
+        gained = sum(e.success and not matched[e.query] for e in wrong)
         metrics["wrong_condition"] = {
             **w,
-            "matched_success_pct": matched,
-            "drop_points": round(w["success_pct"] - matched, 1),
+            "matched_success_pct": metrics["splits"]["test"]["success_pct"],
+            "drop_points": round(100.0 * (gained - lost) / len(wrong), 1),
+            "lost": lost,
+            "gained": gained,
             "paper_drop_points": PAPER_WRONG_CONDITION_DROP,
             "pairing": "farthest other test condition in (x, y, h) scaled by the grid spans",
         }

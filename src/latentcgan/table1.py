@@ -78,9 +78,9 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
         "Every test query planned with the depth image of the farthest other test condition",
         "(x, y, h scaled by the grid spans); collisions checked in the true scene.",
         "",
-        "| variant | test success % (matched) | success % (wrong image) | drop (points) | "
-        "paper drop |",
-        "|---|---|---|---|---|",
+        "| variant | test success % (matched) | success % (wrong image) | "
+        "successes lost / gained | drop (points) | paper drop |",
+        "|---|---|---|---|---|---|",
     ]
     for v in variants:
         w = metrics[v].get("wrong_condition")
@@ -89,7 +89,7 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
         paper = f"{PAPER_WRONG_CONDITION_DROP:+.1f}" if v == "full" else "–"
         out.append(
             f"| {LABELS[v]} | {w['matched_success_pct']:.1f} | {w['success_pct']:.1f} | "
-            f"{w['drop_points']:+.1f} | {paper} |"
+            f"{w.get('lost', '–')} / {w.get('gained', '–')} | {w['drop_points']:+.1f} | {paper} |"
         )
     return "\n".join(out) + "\n"
 
