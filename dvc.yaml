@@ -169,6 +169,36 @@ stages:
           cache: false
           x: difficulty_checks
           y: time_ms
+  export:
+    # Sample trajectories (src/latentcgan/exports.py): every test query of the first
+    # export.conditions test conditions, straight latent line and optimised, CAG, TOPP-RA.
+    cmd: python pipeline/export.py
+    deps:
+      - pipeline/export.py
+      - src/latentcgan/exports.py
+      - src/latentcgan/solve.py
+      - src/latentcgan/trajectory.py
+      - src/latentcgan/export_mcap.py
+      - src/latentcgan/record_rerun.py
+      - src/latentcgan/planning.py
+      - src/latentcgan/repair.py
+      - src/latentcgan/models.py
+      - src/latentcgan/queries.py
+      - src/latentcgan/scene.py
+      - data/queries.npz
+      - data/conditions.npz
+      - models/full/model.pt
+    params:
+      - trajectory
+      - plan
+      - export
+    outs:
+      - exports
+      - logs/rerun/export:
+          cache: false
+    metrics:
+      - metrics/export.json:
+          cache: false
 plots:
   - logs/train/full/plots/metrics:
       x: step

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -78,15 +79,23 @@ def test_export_writes_verified_files_and_a_deterministic_index(inputs):
     assert {p.name: p.read_bytes() for p in (tmp / "exports").iterdir()} == first
 
 
-@pytest.mark.skipif(
-    os.environ.get("LATENTCGAN_SLOW") != "1", reason="end-to-end DVC run; set LATENTCGAN_SLOW=1"
-)
 def test_export_stage_runs_in_dvc(repo_copy):
+    """``dvc repro`` of the stage in a tiny copy; an untrained tiny model stands in for the
+    train stage's checkpoint (as in the evaluate pipeline test)."""
     from conftest import BIN, run_in
 
-    run_in(repo_copy, [str(BIN / "dvc"), "repro", "export"], timeout=1800)
+    run_in(repo_copy, [str(BIN / "dvc"), "repro", "conditions", "queries"])
+    code = "from latentcgan.models import build_model, save_model\n"
+    code += "save_model('models/full/model.pt', build_model())\n"
+    subprocess.run([sys.executable, "-c", code], cwd=repo_copy, check=True)
+    run_in(repo_copy, [str(BIN / "dvc"), "repro", "--single-item", "export"])
     index_json = json.loads((repo_copy / "exports" / "index.json").read_text())
-    assert index_json["trajectories"]
+    entries = index_json["trajectories"]
+    assert len(entries) == 6  # tiny: 1 condition x 3 queries x (none, mix)
+    assert {e["objective"] for e in entries} == {"none", "mix"}
     metrics = json.loads((repo_copy / "metrics" / "export.json").read_text())
-    assert metrics["export/exported"] + metrics["export/failed"] == len(index_json["trajectories"])
-    assert list((repo_copy / "logs" / "rerun" / "export").glob("*.rrd"))
+    assert metrics["export/exported"] + metrics["export/failed"] == len(entries)
+    assert metrics["export/exported"] >= 5
+    ok = [e for e in entries if e["ok"]]
+    for e in ok:
+        assert all((repo_copy / f).stat().st_size > 0 for f in e["files"])

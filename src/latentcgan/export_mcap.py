@@ -438,7 +438,10 @@ def metadata(scene: Scene, traj: Trajectory, info: ExportInfo) -> dict[str, str]
         "duration_s": f"{traj.duration:.9g}",
         "samples": str(len(traj.time)),
         "joint_names": ",".join(JOINT_NAMES),
-        "time_parameterisation": "toppra ParametrizeConstAccel, verified on samples",
+        "time_parameterisation": (
+            f"toppra TOPP-RA on a {traj.curve} through {len(traj.knots)} knots, "
+            "ParametrizeConstAccel, limits and collisions verified on the samples"
+        ),
         "latentcgan_version": __version__,
     }
     out.update({k: str(v) for k, v in info.extra.items()})

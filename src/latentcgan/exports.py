@@ -134,6 +134,8 @@ def export_samples(
                         "cag_stretches": sol.cag_stretches,
                         "duration_s": round(t.duration, 6),
                         "samples": len(t.time),
+                        "curve": t.curve,
+                        "refinements": t.refinements,
                         "peak_velocity_fraction": round(t.peak_velocity_fraction, 6),
                         "peak_acceleration_fraction": round(t.peak_acceleration_fraction, 6),
                         "min_clearance_m": round(sol.min_clearance, 6),

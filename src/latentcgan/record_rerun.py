@@ -82,12 +82,24 @@ def _xyzw(wxyz: np.ndarray) -> np.ndarray:
     return np.concatenate([wxyz[..., 1:], wxyz[..., :1]], axis=-1)
 
 
+_MESHES: dict[tuple, list[tuple[str, dict]]] = {}
+
+
 def robot_meshes(scene: Scene) -> list[tuple[str, dict]]:
     """(entity path, Mesh3D + local-transform arrays) of every robot visual mesh geom.
 
     Menagerie stores each face's corners as separate vertices; identical positions are merged
     (358k -> 64k vertices for the UR5e) and smooth vertex normals computed from the faces.
+    Computed once per process (the robot is the same in every scene).
     """
+    m = scene.model
+    key = (int(m.nmesh), int(m.nmeshvert), int(m.nmeshface))
+    if key not in _MESHES:
+        _MESHES[key] = _robot_meshes(scene)
+    return _MESHES[key]
+
+
+def _robot_meshes(scene: Scene) -> list[tuple[str, dict]]:
     m = scene.model
     out = []
     for g in range(m.ngeom):

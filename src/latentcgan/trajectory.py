@@ -1,15 +1,20 @@
 """Time parameterisation (SPEC §5): a collision-free joint path -> a verified 500 Hz trajectory.
 
-TOPP-RA (``toppra``) finds the time-optimal timing of a cubic spline through the path under the
-UR5e's joint speed and acceleration limits. Two things can go wrong between the planner's
-checked polyline and what a controller would execute, and both are checked on the *samples*:
+TOPP-RA (``toppra``) finds the time-optimal timing of a curve through the path's knots (the path
+densified to ``knot_step``) under the UR5e's joint speed and acceleration limits: a cubic spline
+(C2) first, a shape-preserving cubic (PCHIP, C1) when the spline fails the checks. Two things can
+go wrong between the planner's checked polyline and what a controller would execute, and both
+are checked on the *samples*:
 
 - TOPP-RA enforces the limits only at its grid points; between them the spline's curvature
   changes, so a sample may exceed a limit slightly. The limits handed to TOPP-RA are then
   tightened by the measured excess and the timing recomputed.
-- The spline leaves the polyline near corners (and may leave the joint ranges). The sampled
-  trajectory is re-checked densely for collisions; when it collides, the polyline is given
-  denser knots (halving the knot spacing pulls the spline onto the polyline) and re-timed.
+- The curve leaves the polyline between knots: the spline rings at corners and may leave the
+  joint ranges where a generated path touches them; PCHIP stays inside the box spanned by two
+  neighbouring knots (no overshoot) but costs ~25 % more time. The sampled trajectory is
+  re-checked densely for collisions and ranges; on a failure the spline is replaced by PCHIP,
+  and a PCHIP curve that still collides gets denser knots (halving the spacing pulls it onto
+  the polyline) and is re-timed.
 
 A trajectory that still fails after ``max_refinements`` attempts raises :class:`TrajectoryError`;
 :func:`verify` is what exporters call before writing a file.
@@ -41,11 +46,12 @@ class Trajectory:
     position: np.ndarray  # (T, 6) radians
     velocity: np.ndarray  # (T, 6) rad/s
     acceleration: np.ndarray  # (T, 6) rad/s^2
-    knots: np.ndarray  # (K, 6) the spline's knots: the path, deduplicated and densified
+    knots: np.ndarray  # (K, 6) the curve's knots: the path, deduplicated and densified
     velocity_limit: np.ndarray  # (6,) rad/s
     acceleration_limit: np.ndarray  # (6,) rad/s^2
     sample_rate_hz: float
     refinements: int  # re-timings/densifications needed before the samples passed
+    curve: str = "spline"  # "spline" (cubic, C2) or "pchip" (shape-preserving, C1)
 
     @property
     def duration(self) -> float:
@@ -92,10 +98,53 @@ def densify(path: np.ndarray, max_step: float) -> np.ndarray:
     return np.concatenate(out)
 
 
+class _PchipPath:
+    """Shape-preserving piecewise cubic (PCHIP) through the knots, per joint, for TOPP-RA.
+
+    Between two knots every joint stays between its two knot values: the curve never overshoots
+    (a not-a-knot cubic spline rings at corners and left the joint ranges where a generated path
+    touched them), so it stays inside the box spanned by neighbouring knots. C1; its second
+    derivative jumps at knots, which the sample check and limit tightening absorb.
+    """
+
+    def __init__(self, s: np.ndarray, knots: np.ndarray):
+        from scipy.interpolate import PchipInterpolator
+
+        self._s = s
+        self._knots = knots
+        f = PchipInterpolator(s, knots, axis=0)
+        self._f = (f, f.derivative(1), f.derivative(2))
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        return self._f[order](path_positions)
+
+    @property
+    def dof(self) -> int:
+        return self._knots.shape[1]
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self._s[0], self._s[-1]])
+
+    @property
+    def waypoints(self):
+        return self._s, self._knots
+
+    def eval(self, ss):
+        return self(ss, 0)
+
+    def evald(self, ss):
+        return self(ss, 1)
+
+    def evaldd(self, ss):
+        return self(ss, 2)
+
+
 def _toppra(
-    knots: np.ndarray, vlim: np.ndarray, alim: np.ndarray, rate: float
+    knots: np.ndarray, vlim: np.ndarray, alim: np.ndarray, rate: float, curve: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Time-optimal timing of the spline through ``knots``, sampled on the 1/rate grid.
+    """Time-optimal timing of the ``curve`` (``spline`` or ``pchip``) through ``knots``, sampled
+    on the 1/rate grid.
 
     TOPP-RA's duration is stretched to the next multiple of 1/rate (a factor alpha >= 1, which
     only lowers speeds and accelerations) so that the last sample is exactly the goal.
@@ -105,7 +154,7 @@ def _toppra(
     import toppra.constraint as constraint
 
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(knots, axis=0), axis=1))])
-    path = toppra.SplineInterpolator(s, knots)
+    path = toppra.SplineInterpolator(s, knots) if curve == "spline" else _PchipPath(s, knots)
     cons = [
         constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
         constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
@@ -184,9 +233,10 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
     knot_step = params.knot_step
     knots = densify(path, knot_step)
     scale_v, scale_a = 1.0, 1.0
+    curve = "spline"
     problems: list[str] = []
     for attempt in range(params.max_refinements + 1):
-        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate)
+        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve)
         if timed is None:
             raise TrajectoryError("TOPP-RA found no feasible timing for the path")
         t, q, qd, qdd = timed
@@ -196,7 +246,7 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
                 raise TrajectoryError("the spline does not end at the path's start/goal")
             q[end] = value
             qd[end] = 0.0
-        traj = Trajectory(t, q, qd, qdd, knots, vlim, alim, rate, attempt)
+        traj = Trajectory(t, q, qd, qdd, knots, vlim, alim, rate, attempt, curve)
         problems = verify(scene, traj, start, goal, params)
         if not problems:
             return traj
@@ -209,8 +259,12 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
         if a_ratio > tol:
             scale_a *= 0.999 / a_ratio
         if any(p.startswith(("collision", "a sample leaves")) for p in problems):
-            knot_step /= 2.0  # pull the spline onto the (free) polyline
-            knots = densify(path, knot_step)
+            if curve == "spline":
+                # the C2 spline rings at corners; PCHIP stays between neighbouring knots
+                curve, scale_v, scale_a = "pchip", 1.0, 1.0
+            else:
+                knot_step /= 2.0  # pull the curve onto the (free) polyline
+                knots = densify(path, knot_step)
     raise TrajectoryError(
         f"no verified trajectory after {params.max_refinements} refinements: {'; '.join(problems)}"
     )
