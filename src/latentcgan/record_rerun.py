@@ -239,8 +239,10 @@ def log_depth_image(rec, depth: np.ndarray) -> None:
         ),
         static=True,
     )
-    # value 0..1 is the hit x mapped from [0.40, 0.90] m; shown as an image in those units
-    rec.log(DEPTH, rr.DepthImage(np.asarray(depth, dtype=np.float32), meter=1.0), static=True)
+    # pixel value 0..1 = hit x mapped from [0.40, 0.90] m (not a distance along the ray, so not
+    # a DepthImage that Rerun would back-project): shown as the grey image the networks see
+    grey = np.round(np.clip(np.asarray(depth, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8)
+    rec.log(DEPTH, rr.Image(grey, color_model="L"), static=True)
 
 
 def log_joint_path(rec, scene: Scene, path: np.ndarray, label: str = "joint") -> None:

@@ -1,0 +1,41 @@
+"""One query end to end at the corners of the condition grid: planned, timed, verified, exported."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from latentcgan.conditions import H_VALUES, X_VALUES, Y_VALUES
+from latentcgan.config import PlanParams, TrajectoryParams
+from latentcgan.errors import InputError
+from latentcgan.export_mcap import ExportInfo, export_bytes
+from latentcgan.regions import sample_region_postures
+from latentcgan.scene import Condition, Scene
+from latentcgan.solve import solve_query
+from latentcgan.trajectory import verify
+
+CORNERS = [
+    Condition(float(X_VALUES[0]), float(Y_VALUES[0]), float(H_VALUES[0])),
+    Condition(float(X_VALUES[-1]), float(Y_VALUES[-1]), float(H_VALUES[-1])),
+]
+
+
+@pytest.mark.parametrize("condition", CORNERS, ids=["low-corner", "high-corner"])
+def test_rrtconnect_query_gives_a_verified_exportable_trajectory(condition):
+    scene = Scene(condition)
+    start, goal = sample_region_postures(scene, ["bottom", "right"], np.random.default_rng(3))
+    sol = solve_query(scene, start, goal, "rrtconnect", params=PlanParams(timeout_s=20.0))
+    params = TrajectoryParams()
+    assert verify(scene, sol.trajectory, start, goal, params) == []
+    assert sol.min_clearance >= 0 and sol.cag_repaired is None
+    assert "RRT-Connect" in sol.summary() and "peak speed" in sol.summary()
+    assert len(export_bytes(scene, sol.trajectory, ExportInfo("rrtconnect"), params)) > 10_000
+
+
+def test_solve_refuses_a_colliding_goal_and_a_latent_query_without_model():
+    scene = Scene(CORNERS[0])
+    start = sample_region_postures(scene, ["left"], np.random.default_rng(0))[0]
+    with pytest.raises(InputError, match="goal posture collides"):
+        solve_query(scene, start, np.zeros(6), "rrtconnect")
+    with pytest.raises(InputError, match="needs a model"):
+        solve_query(scene, start, start, "latent")
