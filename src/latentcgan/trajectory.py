@@ -160,9 +160,12 @@ def _toppra(
         constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
     ]
     # grid points: toppra's proposal refines where the spline bends; at least 2 per knot
-    gridpoints = toppra.interpolator.propose_gridpoints(
-        path, max_err_threshold=1e-4, max_seg_length=0.05, min_nb_points=2 * len(knots)
-    )
+    try:
+        gridpoints = toppra.interpolator.propose_gridpoints(
+            path, max_err_threshold=1e-4, max_seg_length=0.05, min_nb_points=2 * len(knots)
+        )
+    except ValueError:  # no convergence within toppra's 100 passes: a fine uniform grid
+        gridpoints = np.linspace(s[0], s[-1], max(100, 8 * len(knots)))
     instance = algo.TOPPRA(cons, path, gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
     timed = instance.compute_trajectory(0.0, 0.0)
     if timed is None:
