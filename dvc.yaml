@@ -199,6 +199,40 @@ stages:
     metrics:
       - metrics/export.json:
           cache: false
+  report:
+    cmd: python pipeline/report.py
+    deps:
+      - pipeline/report.py
+      - src/latentcgan/report.py
+      - src/latentcgan/table1.py
+      - src/latentcgan/table2.py
+      - src/latentcgan/table3.py
+      - metrics/collect.json
+      - metrics/train
+      - metrics/evaluate
+      - metrics/optimize.json
+      - metrics/timing.json
+      - metrics/export.json
+      - logs/train
+      - exports
+    params:
+      - optimize
+      - timing
+    outs:
+      - reports/REPORT.md:
+          cache: false
+      - reports/figures/scene.png:
+          cache: false
+      - reports/figures/training.png:
+          cache: false
+      - reports/figures/table1_success.png:
+          cache: false
+      - reports/figures/table2_changes.png:
+          cache: false
+      - reports/figures/table3_times.png:
+          cache: false
+      - reports/figures/trajectory.png:
+          cache: false
 plots:
   - logs/train/full/plots/metrics:
       x: step
