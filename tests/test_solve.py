@@ -39,3 +39,30 @@ def test_solve_refuses_a_colliding_goal_and_a_latent_query_without_model():
         solve_query(scene, start, np.zeros(6), "rrtconnect")
     with pytest.raises(InputError, match="needs a model"):
         solve_query(scene, start, start, "latent")
+
+
+def test_a_timed_curve_that_collides_is_repaired_by_cag_and_retimed(monkeypatch):
+    import latentcgan.solve as solve
+    from latentcgan.trajectory import TrajectoryError, time_parameterise
+
+    scene = Scene(CORNERS[0])
+    start, goal = sample_region_postures(scene, ["bottom", "right"], np.random.default_rng(3))
+    calls = []
+
+    def flaky(scene_, path, params):
+        calls.append(path)
+        if len(calls) == 1:  # pretend the first curve grazed the shelf
+            raise TrajectoryError("collision near t = 0.1 s", samples=np.array(path))
+        return time_parameterise(scene_, path, params)
+
+    monkeypatch.setattr(solve, "time_parameterise", flaky)
+    sol = solve.solve_query(scene, start, goal, "rrtconnect", params=PlanParams(timeout_s=20.0))
+    assert len(calls) == 2 and "CAG on the timed curve" in sol.stages
+    assert sol.extra["retime_repairs"] == "1"
+    assert verify(scene, sol.trajectory, start, goal, TrajectoryParams()) == []
+    # without repairs allowed the error reaches the caller
+    calls.clear()
+    with pytest.raises(TrajectoryError):
+        solve.solve_query(
+            scene, start, goal, "rrtconnect", params=PlanParams(timeout_s=20.0, retime_repairs=0)
+        )

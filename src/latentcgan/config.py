@@ -151,8 +151,6 @@ class TrainParams:
     """Uniform z per validation condition (and free postures for the reconstruction errors)."""
     checkpoint_every: int = 1000
     """Steps between resume checkpoints (checkpoints/<variant>/resume.pt)."""
-    quality_conditions: int = 110
-    """Test conditions of the final quality figures in metrics/train/<variant>.json (0: skip)."""
     threads: int = 1
     """torch intra-op threads (two single-thread runs use 2 cores best)."""
 

@@ -23,7 +23,7 @@ import numpy as np
 from latentcgan.config import PlanParams, TrajectoryParams
 from latentcgan.errors import InputError
 from latentcgan.scene import Scene, validate_postures
-from latentcgan.trajectory import Trajectory, time_parameterise
+from latentcgan.trajectory import Trajectory, TrajectoryError, densify, time_parameterise
 
 PLANNERS = ("latent", "rrtconnect")
 OBJECTIVES = ("none", "velocity", "acceleration", "jerk", "mix")
@@ -31,6 +31,26 @@ OBJECTIVES = ("none", "velocity", "acceleration", "jerk", "mix")
 
 class PlanningError(RuntimeError):
     """The planner found no collision-free path (OMPL timeout, CAG failure)."""
+
+
+class MarginScene:
+    """A scene whose ``collides`` also counts postures within ``margin`` (m) of the shelf, floor
+    or pedestal (self distances are not included); everything else is the wrapped scene's.
+
+    Used only to repair a timed curve that grazed an obstacle: bridges planned with it keep
+    the margin, so the curve through them stays clear.
+    """
+
+    def __init__(self, scene: Scene, margin: float):
+        self._scene = scene
+        self.margin = margin
+
+    def collides(self, theta) -> np.ndarray:
+        r = self._scene.check(np.atleast_2d(np.asarray(theta, dtype=float)))
+        return r.collision | (r.clearance < self.margin) | (r.env_clearance < self.margin)
+
+    def __getattr__(self, name):
+        return getattr(self._scene, name)
 
 
 @dataclass(frozen=True)
@@ -167,7 +187,30 @@ def solve_query(
     import toppra  # noqa: F401 - imported before the clock starts (~1 s on first use)
 
     t0 = time.perf_counter()
-    traj = time_parameterise(scene, path, trajectory_params)
+    for attempt in range(1 + params.retime_repairs):
+        try:
+            traj = time_parameterise(scene, path, trajectory_params)
+            break
+        except TrajectoryError as exc:
+            if exc.samples is None or attempt == params.retime_repairs:
+                raise
+            # The timed curve touched an obstacle the path only grazes (OMPL-simplified paths
+            # pass within millimetres, free at the 0.01 rad check): CAG with a safety margin
+            # replaces every stretch of the (densified) path closer than the margin by a fresh
+            # RRT-Connect bridge, and the result is re-timed.
+            repair = cag_repair(
+                MarginScene(scene, params.retime_margin),
+                densify(path, trajectory_params.knot_step),
+                start,
+                goal,
+                params.timeout_s,
+                params.seed + 1 + attempt,
+            )
+            if repair.path is None:
+                raise PlanningError(f"re-timing repair failed: {repair.status}") from None
+            path = repair.path
+            stages.append("CAG on the timed curve")
+            extra["retime_repairs"] = str(attempt + 1)
     timing_s = time.perf_counter() - t0
     stages.append("TOPP-RA (verified samples)")
     clearance = float(np.min(scene.check(traj.position).clearance))

@@ -35,7 +35,16 @@ logging.getLogger("toppra").setLevel(logging.WARNING)
 
 
 class TrajectoryError(RuntimeError):
-    """No verified trajectory exists for a path (infeasible, or the spline cannot be made free)."""
+    """No verified trajectory exists for a path (infeasible, or the curve cannot be made free).
+
+    ``samples`` holds the last timed curve's positions (T, 6) when it failed by colliding: the
+    path itself passes within the dense check's resolution of an obstacle, and a caller may
+    repair that stretch (CAG) and time the result again.
+    """
+
+    def __init__(self, message: str, samples: np.ndarray | None = None):
+        super().__init__(message)
+        self.samples = samples
 
 
 @dataclass(frozen=True)
@@ -268,6 +277,8 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             else:
                 knot_step /= 2.0  # pull the curve onto the (free) polyline
                 knots = densify(path, knot_step)
+    collided = any(p.startswith("collision") for p in problems)
     raise TrajectoryError(
-        f"no verified trajectory after {params.max_refinements} refinements: {'; '.join(problems)}"
+        f"no verified trajectory after {params.max_refinements} refinements: {'; '.join(problems)}",
+        samples=traj.position if collided else None,
     )
