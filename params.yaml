@@ -24,11 +24,13 @@ evaluate:
   wrong_condition: true
   rerun_episodes: 6
   threads: 1
+# Latent optimisation (config.OptimizeParams). CPU budget ~4 min for 330 test paths x (4 objectives
+# + the D-logit collision run), one batch per run: 30 Adam iterations (paper: 500-2,500, GPU).
 optimize:
   variant: full
   objectives: [velocity, acceleration, jerk, mix]
   steps: 200
-  iterations: 500
+  iterations: 30
   lr: 0.0003
   schedule: cosine
   alpha: 0.5
@@ -39,6 +41,8 @@ optimize:
   max_queries: null
   batch_paths: null
   threads: 1
+# Timing race (config.TimingParams). CPU budget ~8 min: the first 8 test queries of each of the six
+# start-goal pairs (48), 3 trials; RRT/RRT-Connect/CAG capped at 5 s here (paper: 60 s, profiles/paper.yaml).
 timing:
   variant: full
   queries_per_pair: 8

@@ -331,7 +331,7 @@ EPISODE_TYPES = (
         "latentcgan.optimize.Path",
         {
             "description": "One test query's joint path under one optimisation target "
-            "('none' = the straight latent line): costs, dense verdict, paths.",
+            "('none' = the straight latent line): costs, dense verdict, joint path.",
             "properties": {
                 "episode": {"type": "integer"},
                 "query": {"type": "integer", "description": "row in data/queries.npz"},
@@ -341,7 +341,6 @@ EPISODE_TYPES = (
                 "a": {"type": "number"},
                 "j": {"type": "number"},
                 "dense_free": {"type": "boolean"},
-                "latent_path": _PATH,
                 "joint_path": {**_PATH, "description": "radians"},
             },
         },
@@ -364,7 +363,6 @@ def log_paths(path, sets: list[PathSet], rows: np.ndarray, queries: Queries, met
                         "target": s.name,
                         **{t: float(s.terms[t][b]) for t in TERMS},
                         "dense_free": bool(s.free[b]),
-                        "latent_path": s.latent_path[b],
                         "joint_path": s.joint_path[b],
                     },
                 )
