@@ -75,6 +75,7 @@ stages:
         - src/latentcgan/episodes.py
         - src/latentcgan/record_episodes.py
         - src/latentcgan/record_rerun.py
+        - src/latentcgan/regions.py
         - src/latentcgan/queries.py
         - src/latentcgan/models.py
         - src/latentcgan/scene.py
