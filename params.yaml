@@ -8,6 +8,54 @@ collect:
   workers: 2
   shard_size: 10000
   chunk_size: 500
+# G, E, D (config.ModelParams; paper: network-design table = profiles/paper.yaml). CPU profile
+# departures from the paper: trunk and FC_obs width 128 instead of 256/512/1024 (the paper's nets
+# run ~1.5 steps/s here and cannot be trained on this CPU); residual G = z + r(z, c) and
+# E = theta + r(theta, c) (spectral norm on 6 layers makes a plain net start as a constant map and
+# learn the identity L_map asks for very slowly at CPU budgets).
+model:
+  trunk: [128, 128, 128, 128, 128, 128, 128]
+  gated: [3, 4, 5]
+  conv_channels: [4, 4, 8, 8, 16]
+  obs_width: 128
+  spectral_norm: true
+  negative_slope: 0.2
+  residual: true
+  encoder_margin: null
+# Training (config.TrainParams). Budget on this 2-core machine: full ~25 min, no_map and no_col
+# ~10 min each (step-based). Departures from the paper (paper values in profiles/paper.yaml):
+# lr 1e-3 with cosine decay and batch 512 (paper: not given); the extensions below (off in the
+# paper profile) are documented in config.TrainParams and in the issue-3 note.
+train:
+  steps: 12000
+  ablation_steps: 5000
+  batch_size: 512
+  conditions_per_batch: 8
+  lr: 0.001
+  betas: [0.5, 0.999]
+  lr_schedule: cosine
+  lr_final_fraction: 0.05
+  d_steps: 1
+  gan_loss: nonsaturating
+  lambda_gan: 1.0
+  lambda_rec: 100.0
+  lambda_map: 10.0
+  lambda_col: 100.0
+  lambda_col_shelf: 1000.0
+  clearance_switch: 0.10
+  switch_rec: false
+  region_fraction: 0.5
+  line_fraction: 0.0
+  lambda_line: 0.0
+  lambda_map_final: null
+  col_warmup_steps: 0
+  seed: 0
+  validate_every: 1000
+  validation_conditions: 8
+  validation_samples: 256
+  checkpoint_every: 500
+  quality_conditions: 110
+  threads: 1
 queries:
   per_condition: 3
   seed: 0
@@ -73,6 +121,8 @@ plan:
   iterations: 500
   timeout_s: 60.0
   seed: 0
+  retime_repairs: 2
+  retime_margin: 0.005
 # Sample trajectories (config.ExportParams): exports/*.mcap and logs/rerun/export/*.rrd.
 export:
   conditions: 3

@@ -151,6 +151,8 @@ class TrainParams:
     """Uniform z per validation condition (and free postures for the reconstruction errors)."""
     checkpoint_every: int = 1000
     """Steps between resume checkpoints (checkpoints/<variant>/resume.pt)."""
+    quality_conditions: int = 110
+    """Test conditions of the final quality figures in metrics/train/<variant>.json (0: skip)."""
     threads: int = 1
     """torch intra-op threads (two single-thread runs use 2 cores best)."""
 
@@ -299,6 +301,11 @@ class PlanParams:
     """RRT-Connect / CAG time cap per query (paper: 60 s = failure)."""
     seed: int = 0
     """OMPL seed (RRT-Connect and CAG are repeatable with it)."""
+    retime_repairs: int = 2
+    """CAG repairs of a timed curve that collides where the path grazes an obstacle, then
+    re-timed (0: such a query fails)."""
+    retime_margin: float = 0.005
+    """Clearance (m) to shelf, floor and pedestal that those repairs keep (the check has none)."""
 
     def validate(self) -> None:
         if self.steps < 2 or self.iterations < 0 or not self.timeout_s > 0:
