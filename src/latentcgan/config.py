@@ -409,7 +409,8 @@ class TimingParams:
     dense_max_step: float = 0.01
     """Joint step (rad) of the dense path check (ours, CAG and the verification of OMPL paths)."""
     resolution: float = 0.01
-    """OMPL motion-check step, rad of L2 joint distance (OMPL default 1 % of extent = 0.136)."""
+    """OMPL motion check: largest joint step (rad) between checked postures, the dense-check
+    rule (OMPL's default validator: 1 % of the extent in L2, 0.136 rad)."""
     range: float | None = None
     """RRT / RRT-Connect maximum edge length (rad); None = OMPL default (0.2 x extent = 2.72)."""
     simplify: bool = True

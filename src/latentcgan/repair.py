@@ -1,12 +1,14 @@
 """Sampling-based planning with OMPL: the RRT / RRT-Connect baselines and CAG (SPEC §4).
 
 :func:`plan_ompl` plans in joint space with the scene's own collision checker
-(:meth:`Scene.collides`) over the joint ranges of SPEC §1. Motions between tree states are
-checked by OMPL's discrete motion validator every ``resolution`` radians of joint-space (L2)
-distance; the default 0.01 rad is the dense check of :meth:`Scene.path_is_free` (no joint moves
-more than 0.01 rad between checked postures) or finer, so an OMPL path is collision-free by the
-same definition as ours. OMPL's own default (1 % of the space's extent, 0.136 rad here) would let
-a forearm sweep ~10 cm between checks: through a 2 cm shelf panel.
+(:meth:`Scene.collides`) over the joint ranges of SPEC §1. Motions between states are checked by
+our own OMPL motion validator with the rule of :meth:`Scene.path_is_free`: postures
+a + (k/n)(b - a), k = 1..n, n = ceil(max_i |b_i - a_i| / resolution), so no joint moves more
+than ``resolution`` (0.01 rad) between checked postures. The same samples as the dense check of
+every path here, so an OMPL path (and every shortcut OMPL takes) is collision-free by exactly
+our definition. (OMPL's default validator steps 1 % of the space's extent in L2, 0.136 rad here,
+enough for a forearm to sweep ~10 cm between checks, through a 2 cm shelf panel; at an L2 step
+of 0.01 rad its samples still fell between ours and 2 of 144 RRT paths failed our re-check.)
 
 :func:`cag_repair` is the paper's collision avoidance guarantee: check a generated path
 densely, replace each colliding stretch, between the free postures before and after it, by an
@@ -25,8 +27,11 @@ from latentcgan.errors import InputError
 from latentcgan.scene import JOINT_LOWER, JOINT_UPPER, Scene, validate_postures
 
 PLANNERS = ("rrtconnect", "rrt")
-#: Joint-space (L2) distance between postures OMPL checks along a motion, radians.
+#: Largest joint step (rad) between postures checked along a motion (= the dense path check).
 DEFAULT_RESOLUTION = 0.01
+#: Postures per collision call along a motion (coarse samples first, then the rest: an early
+#: exit finds most collisions after one call).
+_CHUNK = 16
 _JOINTS = (0, 1, 2, 3, 4, 5)  # loop indices (``range`` is a parameter name below)
 
 
@@ -76,6 +81,68 @@ def _seed(ou, seed: int) -> None:
         ou.setLogLevel(level)
 
 
+class _Checker:
+    """Counted state and motion checks for OMPL with the scene's collision checker."""
+
+    def __init__(self, scene: Scene, resolution: float):
+        self.scene = scene
+        self.resolution = resolution
+        self.checks = 0
+        self._q = np.empty(6)
+
+    def valid(self, state) -> bool:
+        self.checks += 1
+        q = self._q
+        for i in _JOINTS:
+            q[i] = state[i]
+        return not self.scene.collides(q)[0]
+
+    def motion_free(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """True when every posture a + (k/n)(b - a), k = 1..n, is free (a itself assumed free)."""
+        delta = b - a
+        n = max(1, int(np.ceil(np.abs(delta).max() / self.resolution)))
+        t = np.arange(1, n + 1) / n
+        coarse = np.zeros(n, dtype=bool)
+        coarse[_CHUNK - 1 :: _CHUNK] = True
+        order = np.concatenate([t[coarse], t[~coarse]])
+        for c in builtins.range(0, n, _CHUNK):
+            postures = a + order[c : c + _CHUNK, None] * delta
+            self.checks += len(postures)
+            if self.scene.collides(postures).any():
+                return False
+        return True
+
+    def space_information(self, ob, setup=None, lower=JOINT_LOWER, upper=JOINT_UPPER):
+        """(space, info, validator) with our validity checker and motion validator installed.
+
+        The validator object is returned so the caller keeps it alive while OMPL uses it.
+        """
+        space = ob.RealVectorStateSpace(6)
+        bounds = ob.RealVectorBounds(6)
+        for i in _JOINTS:
+            bounds.setLow(i, float(lower[i]))
+            bounds.setHigh(i, float(upper[i]))
+        space.setBounds(bounds)
+        if setup is not None:
+            space, info = setup(space)
+        else:
+            info = ob.SpaceInformation(space)
+        info.setStateValidityChecker(self.valid)
+        checker = self
+
+        class DenseMotionValidator(ob.MotionValidator):
+            def checkMotion(self, s1, s2, *last_valid):
+                if last_valid:  # the (s1, s2, lastValid) overload: not used by RRT/RRT-Connect
+                    raise NotImplementedError("DenseMotionValidator: lastValid overload")
+                a = np.array([s1[i] for i in _JOINTS])
+                b = np.array([s2[i] for i in _JOINTS])
+                return checker.motion_free(a, b)
+
+        validator = DenseMotionValidator(info)
+        info.setMotionValidator(validator)
+        return space, info, validator
+
+
 def plan_ompl(
     scene: Scene,
     start: np.ndarray,
@@ -92,9 +159,9 @@ def plan_ompl(
     """Plan from ``start`` to ``goal`` (radians, (6,)) with OMPL in the scene's current condition.
 
     ``planner``: ``rrtconnect`` or ``rrt`` with OMPL's default parameters except ``range``
-    (None: OMPL's default, 0.2 x the space's extent = 2.72 rad here) and the motion-check
-    ``resolution`` (radians of L2 joint distance between checked postures). ``simplify`` runs
-    OMPL's default path simplification (what MoveIt does by default), inside the timed region.
+    (None: OMPL's default, 0.2 x the space's extent = 2.72 rad here) and the motion check
+    (``resolution``: largest joint step in radians between checked postures, module docstring).
+    ``simplify`` runs OMPL's default path simplification (MoveIt's default), inside the clock.
     ``lower``/``upper`` narrow the sampled joint box (CAG uses the full ranges). Seeded: the same
     seed gives the same path. An unsolved query (timeout, invalid start/goal) returns
     ``path=None`` with the reason in ``status``.
@@ -112,33 +179,22 @@ def plan_ompl(
     upper = JOINT_UPPER if upper is None else np.asarray(upper, dtype=float)
 
     t0 = time.perf_counter()
-    checks = 0
-    q = np.empty(6)
+    checker = _Checker(scene, resolution)
     collides = scene.collides
-
-    def valid(state) -> bool:
-        nonlocal checks
-        checks += 1
-        for i in _JOINTS:
-            q[i] = state[i]
-        return not collides(q)[0]
-
     if collides(start)[0] or collides(goal)[0]:
         which = "start" if collides(start)[0] else "goal"
         elapsed = time.perf_counter() - t0
         return OmplResult(None, elapsed, 0.0, 2, planner, f"{which} collides")
 
     _seed(ou, seed)
-    space = ob.RealVectorStateSpace(6)
-    bounds = ob.RealVectorBounds(6)
-    for i in _JOINTS:
-        bounds.setLow(i, float(lower[i]))
-        bounds.setHigh(i, float(upper[i]))
-    space.setBounds(bounds)
-    setup = og.SimpleSetup(space)
-    setup.setStateValidityChecker(valid)
-    info = setup.getSpaceInformation()
-    info.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+    holder = {}
+
+    def make_setup(space):
+        holder["setup"] = og.SimpleSetup(space)
+        return space, holder["setup"].getSpaceInformation()
+
+    space, info, _validator = checker.space_information(ob, make_setup, lower, upper)
+    setup = holder["setup"]
     s, g = space.allocState(), space.allocState()
     for i in _JOINTS:
         s[i] = float(start[i])
@@ -164,7 +220,7 @@ def plan_ompl(
         )
         path[0], path[-1] = start, goal  # exact ends (OMPL copies them; guard against drift)
     elapsed = time.perf_counter() - t0
-    return OmplResult(path, elapsed, solve_s, checks, planner, str(status))
+    return OmplResult(path, elapsed, solve_s, checker.checks, planner, str(status))
 
 
 # ----------------------------------------------------------------------------------- CAG
@@ -238,26 +294,9 @@ def _shortcut(scene, path, lo, hi, resolution, seed):
     """OMPL's vertex-reducing shortcut (random pairs joined by straight, checked motions) on
     ``path[lo:hi + 1]``; returns the new path and the validity checks it spent."""
     ob, og, ou = _ompl()
-    checks = 0
-    q = np.empty(6)
-
-    def valid(state) -> bool:
-        nonlocal checks
-        checks += 1
-        for i in _JOINTS:
-            q[i] = state[i]
-        return not scene.collides(q)[0]
-
+    checker = _Checker(scene, resolution)
     _seed(ou, seed)
-    space = ob.RealVectorStateSpace(6)
-    bounds = ob.RealVectorBounds(6)
-    for i in _JOINTS:
-        bounds.setLow(i, float(JOINT_LOWER[i]))
-        bounds.setHigh(i, float(JOINT_UPPER[i]))
-    space.setBounds(bounds)
-    info = ob.SpaceInformation(space)
-    info.setStateValidityChecker(valid)
-    info.setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+    space, info, _validator = checker.space_information(ob)
     info.setup()
     window = og.PathGeometric(info)
     for posture in path[lo : hi + 1]:
@@ -270,7 +309,7 @@ def _shortcut(scene, path, lo, hi, resolution, seed):
         [[window.getState(k)[i] for i in _JOINTS] for k in builtins.range(window.getStateCount())]
     )
     kept[0], kept[-1] = path[lo], path[hi]
-    return np.concatenate([path[:lo], kept, path[hi + 1 :]]), checks
+    return np.concatenate([path[:lo], kept, path[hi + 1 :]]), checker.checks
 
 
 def cag_repair(

@@ -371,9 +371,9 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
     }
     for planner in ("rrt", "rrtconnect"):
         mine = [t for t in trials if t.method == planner]
-        out[f"{planner}_timeouts"] = int(
-            sum("Timeout" in t.detail["status"] or "timeout" in t.detail["status"] for t in mine)
-        )
+        # OMPL reports a run out of time as "Timeout" or, with a partial tree, "Approximate
+        # solution"; both are failures here
+        out[f"{planner}_timeouts"] = int(sum(t.path is None for t in mine))
         out[f"{planner}_unverified"] = int(
             sum(t.path is not None and not t.detail["dense_verified"] for t in mine)
         )
@@ -493,7 +493,8 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         "check, RRT-Connect per colliding stretch, shortcut, dense verification). **RRT / "
         "RRT-Connect** = OMPL setup + solve + "
         + ("simplification" if p.simplify else "no simplification")
-        + f", motion checks every {p.resolution:g} rad (L2), range "
+        + f", motions checked with no joint moving more than {p.resolution:g} rad between "
+        "checked postures (the dense-check rule), range "
         + ("OMPL default (2.72 rad)" if p.range is None else f"{p.range:g} rad")
         + ". The paper's times (RTX 3070, MoveIt's Python interface) exclude a ~10 ms GPU "
         "transfer.",
@@ -538,8 +539,9 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         f"CAG needed in {metrics['cag']['needed']} of {metrics['cag']['trials']} trials, failed "
         f"in {metrics['cag']['failed']}"
         + (f" ({', '.join(metrics['cag']['statuses'])})" if metrics["cag"]["statuses"] else "")
-        + f". RRT timeouts: {metrics['rrt_timeouts']}, RRT-Connect timeouts: "
-        f"{metrics['rrtconnect_timeouts']}.",
+        + f". Unsolved within the cap (timeouts): RRT {metrics['rrt_timeouts']}, RRT-Connect "
+        f"{metrics['rrtconnect_timeouts']}; solved but failing the dense re-check: RRT "
+        f"{metrics['rrt_unverified']}, RRT-Connect {metrics['rrtconnect_unverified']}.",
         "",
         "OMPL solve alone, without setup and simplification (median ms over successful trials): "
         + ", ".join(
