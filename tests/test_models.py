@@ -125,3 +125,23 @@ GOLDEN = [
     [-0.197934, 0.008496, -0.108541, 0.115598, 0.188508, -0.263808],
     [-0.197838, 0.008448, -0.108525, 0.115502, 0.188319, -0.263681],
 ]
+
+
+def test_without_batch_norm_and_with_standardised_depth(tmp_path):
+    params = ModelParams(**{**TINY.__dict__, "batch_norm": False, "standardize_depth": True})
+    model = build_model(params, seed=4)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.generator.modules())
+    images = torch.rand(5, 60, 80)
+    for net in (model.generator, model.encoder, model.discriminator):
+        net.features.set_depth_statistics(images)
+    assert torch.allclose(model.encoder.features.depth_mean[0, 0], images.mean(0))
+    save_model(tmp_path / "m.pt", model)
+    again = load_model(tmp_path / "m.pt")
+    z, depth = np.full((2, 6), 0.3), images[0].numpy()
+    assert np.array_equal(again.generate(z, depth), model.generate(z, depth))
+    # train and eval mode agree without BN: one image's features do not depend on the batch
+    x = torch.rand(2, 6)
+    g = again.generator.train()
+    alone = g(x, images[:1])
+    batched = g(x, images[:3], torch.tensor([0, 0]))
+    assert torch.allclose(alone, batched, atol=1e-6)

@@ -68,6 +68,14 @@ class ModelParams:
     encoder_margin: float | None = None
     """None: linear E output (paper). m >= 0: E = m + (1 - 2m) * sigmoid(.), codes kept off the
     faces of the latent cube."""
+    batch_norm: bool = True
+    """BN in the condition branch (paper). With K distinct conditions per batch it normalises
+    each image's features against the batch's other K - 1 (near-identical) images, so small K
+    trains features that eval-mode running statistics do not reproduce."""
+    standardize_depth: bool = False
+    """Extension: standardise depth pixels by the training images' per-pixel mean and std (fixed
+    at the start of training, stored in the checkpoint), so that the few pixels in which the
+    conditions differ reach the convs at O(1) scale without BN."""
 
     def validate(self) -> None:
         if len(self.trunk) < 2 or min(self.trunk) < 1:

@@ -40,34 +40,42 @@ class ConditionFeatures(nn.Module):
         super().__init__()
         slope = params.negative_slope
         c = params.conv_channels
+        norm2d = nn.BatchNorm2d if params.batch_norm else (lambda n: nn.Identity())
+        norm1d = nn.BatchNorm1d if params.batch_norm else (lambda n: nn.Identity())
         layers: list[nn.Module] = []
         cin = 1
         for n, cout in enumerate(c):
-            layers += [
-                nn.Conv2d(cin, cout, 3, padding=1),
-                nn.BatchNorm2d(cout),
-                nn.LeakyReLU(slope),
-            ]
+            layers += [nn.Conv2d(cin, cout, 3, padding=1), norm2d(cout), nn.LeakyReLU(slope)]
             if n in (1, 3, 4):
                 layers.append(nn.AvgPool2d(2))
             cin = cout
         self.conv = nn.Sequential(*layers)
         flat = c[-1] * (DEPTH_SHAPE[0] // 8) * (DEPTH_SHAPE[1] // 8)  # 16 * 7 * 10 = 1120
         self.fc_obs0 = nn.Sequential(
-            nn.Linear(flat, params.obs_width), nn.BatchNorm1d(params.obs_width), nn.LeakyReLU(slope)
+            nn.Linear(flat, params.obs_width), norm1d(params.obs_width), nn.LeakyReLU(slope)
         )
         self.heads = nn.ModuleList(
-            nn.Sequential(nn.Linear(params.obs_width, w), nn.BatchNorm1d(w), nn.LeakyReLU(slope))
+            nn.Sequential(nn.Linear(params.obs_width, w), norm1d(w), nn.LeakyReLU(slope))
             for w in gate_widths
         )
-
-        # Gates start near 1 (BN shift 1 before the LeakyReLU), so that at init the three
-        # products pass the trunk's signal through instead of shrinking it ~0.25^3 (not in the
-        # paper, which gives no initialisation; the architecture is unchanged).
+        # Gates start near 1 (shift 1 before the LeakyReLU), so that at init the three products
+        # pass the trunk's signal through instead of shrinking it ~0.25^3 (the paper gives no
+        # initialisation; the architecture is unchanged).
         for head in self.heads:
-            nn.init.ones_(head[1].bias)
+            nn.init.ones_(head[1].bias if params.batch_norm else head[0].bias)
+        # Per-pixel standardisation of the depth image (identity unless set from the training
+        # images, ``standardize_depth``); buffers, so checkpoints carry them.
+        self.register_buffer("depth_mean", torch.zeros(1, 1, *DEPTH_SHAPE))
+        self.register_buffer("depth_scale", torch.ones(1, 1, *DEPTH_SHAPE))
+
+    def set_depth_statistics(self, images: torch.Tensor, floor: float = 0.02) -> None:
+        """Standardise inputs by the per-pixel mean and std (>= ``floor``) of ``images``."""
+        images = images.reshape(-1, 1, *DEPTH_SHAPE).float()
+        self.depth_mean.copy_(images.mean(0, keepdim=True))
+        self.depth_scale.copy_(images.std(0, keepdim=True).clamp_min(floor))
 
     def forward(self, depth: torch.Tensor) -> list[torch.Tensor]:
+        depth = (depth - self.depth_mean) / self.depth_scale
         h = self.conv(depth).flatten(1)  # (K, 1120)
         h = self.fc_obs0(h)  # (K, obs_width)
         return [head(h) for head in self.heads]

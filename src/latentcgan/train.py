@@ -241,14 +241,21 @@ class TrainState:
             o.load_state_dict(state[k])
 
 
-def init_state(model_params: ModelParams, params: TrainParams) -> TrainState:
-    """Fresh networks and optimisers from ``params.seed``."""
+def init_state(
+    model_params: ModelParams, params: TrainParams, depth: torch.Tensor | None = None
+) -> TrainState:
+    """Fresh networks and optimisers from ``params.seed`` (``depth``: the training images, for
+    ``model.standardize_depth``)."""
     g, e, d = build_networks(model_params, params.seed)
     classifier = None
     if params.lambda_line > 0:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(params.seed + 1)
             classifier = Discriminator(model_params)
+    if model_params.standardize_depth and depth is not None:
+        for net in (g, e, d, classifier):
+            if net is not None:
+                net.features.set_depth_statistics(depth)
     betas = tuple(params.betas)
     opt_ge = torch.optim.Adam([*g.parameters(), *e.parameters()], lr=params.lr, betas=betas)
     opt_d = torch.optim.Adam(d.parameters(), lr=params.lr, betas=betas)
@@ -451,7 +458,7 @@ def train(
     params = variant_params(params, variant)
     data = prepare_data(dataset, depth_table)
     fp = _fingerprint(model_params, params, variant, data.fingerprint)
-    state = init_state(model_params, params)
+    state = init_state(model_params, params, data.depth)
     checkpoint = Path(checkpoint)
     resumed_from = 0
     if checkpoint.is_file():
