@@ -163,7 +163,7 @@ def test_oracle_scores_100_percent_with_the_shelf_out_of_reach(far):
     assert test["n"] == 4
     assert test["success_pct"] == 100.0 and test["collision_free_pct"] == 100.0
     assert test["dense_free_of_success"] == 4
-    assert test["reconstruction_error_mean_m"] == 0.0
+    assert test["reconstruction_error_mean_m"] == 0.0 and test["codes_outside_cube_pct"] == 0.0
     assert all(e.joint_path.shape == (200, 6) for e in episodes)
     np.testing.assert_allclose(episodes[0].joint_path[0], queries.start[0], atol=1e-12)
     np.testing.assert_allclose(episodes[0].joint_path[-1], queries.goal[0], atol=1e-12)

@@ -201,6 +201,9 @@ def summarize(episodes: list[Episode], threshold: float = 0.05) -> dict:
     dense_free = sum(bool(e.dense_free) for e in episodes if e.collision_free)
     errors = np.array([[e.start_error, e.goal_error] for e in episodes]).reshape(-1, 2)
     reached = sum(e.start_error < threshold and e.goal_error < threshold for e in episodes)
+    # G only sees [0, 1]^6 (LatentModel.generate clamps z): codes outside it cannot reconstruct
+    ends = [e.latent_path[[0, -1]] for e in episodes]
+    outside = sum(int(((z < 0) | (z > 1)).any(axis=1).sum()) for z in ends)
     return {
         "n": n,
         "success": success,
@@ -212,6 +215,7 @@ def summarize(episodes: list[Episode], threshold: float = 0.05) -> dict:
         "dense_free_of_success": dense_success,
         "dense_free_of_success_pct": _pct(dense_success, success),
         "dense_free_of_collision_free": dense_free,
+        "codes_outside_cube_pct": _pct(outside, 2 * n),
         "paths_with_self_collision": sum(bool(e.self_collision.any()) for e in episodes),
         "paths_with_env_collision": sum(bool(e.env_collision.any()) for e in episodes),
         "paths_with_shelf_collision": sum(bool(e.shelf_collision.any()) for e in episodes),

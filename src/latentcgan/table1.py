@@ -49,9 +49,9 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
         "## Details (test split)",
         "",
         "| variant | queries | reached (both ends < 5 cm) % | median rec. error (cm) | "
-        "successes free under the dense check | paths with self / env / shelf collision | "
-        "model step |",
-        "|---|---|---|---|---|---|---|",
+        "E(start), E(goal) outside [0, 1]^6 % | successes free under the dense check | "
+        "paths with self / env / shelf collision | model step |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for v in variants:
         t = metrics[v]["splits"].get("test")
@@ -65,7 +65,8 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
         )
         out.append(
             f"| {LABELS[v]} | {t['n']} | {t['reached_pct']:.1f} | "
-            f"{100 * med:.1f} | {dense} | {kinds} | {metrics[v].get('model_step', '–')} |"
+            f"{100 * med:.1f} | {t.get('codes_outside_cube_pct', '–')} | {dense} | {kinds} | "
+            f"{metrics[v].get('model_step', '–')} |"
         )
     out += [
         "",
