@@ -89,11 +89,11 @@ optimize:
   max_queries: null
   batch_paths: null
   threads: 1
-# Timing race (config.TimingParams). CPU budget ~8 min: the first 8 test queries of each of the six
-# start-goal pairs (48), 3 trials; RRT/RRT-Connect/CAG capped at 5 s here (paper: 60 s, profiles/paper.yaml).
+# Timing race (config.TimingParams). CPU budget ~8 min: the first 16 test queries of each of the six
+# start-goal pairs (96 of 330), 3 trials; RRT/RRT-Connect/CAG capped at 5 s (paper: 60 s = paper profile).
 timing:
   variant: full
-  queries_per_pair: 8
+  queries_per_pair: 16
   trials: 3
   timeout_s: 5.0
   cag_timeout_s: 5.0
