@@ -179,6 +179,13 @@ def summarize(sets: list[PathSet], params: OptimizeParams) -> dict:
             for t in TERMS
         }
         row["paths"] = int(keep.sum())
+        base = s.name.split("+")[0]
+        weights = {"velocity": (1, 0, 0), "acceleration": (0, 1, 0), "jerk": (0, 0, 1)}
+        w = weights.get(base, (1.0, params.alpha, params.beta))
+        cost_after = sum(wi * s.terms[t] for wi, t in zip(w, TERMS, strict=True))
+        cost_before = sum(wi * line.terms[t] for wi, t in zip(w, TERMS, strict=True))
+        # Adam keeps each path's best iterate: "improved" counts the paths it moved at all
+        row["improved"] = int((keep & (cost_after < cost_before * (1 - 1e-9))).sum())
         row["free_after"] = int(s.free.sum())
         row["broken"] = int((line.free & ~s.free).sum())
         row["seconds"] = s.seconds
@@ -233,8 +240,8 @@ def table2_markdown(metrics: dict, params: OptimizeParams, machine: str) -> str:
         f"({params.schedule}), all paths as one batch, α = {params.alpha:g}, β = {params.beta:g}. "
         f"Machine: {machine}.",
         "",
-        "| Target | paths | Σ‖v‖² | Σ‖a‖² | Σ‖j‖² | Δv | Δa | Δj | paper Σ‖v‖² | paper Σ‖a‖² | "
-        "paper Σ‖j‖² | paper Δv | paper Δa | paper Δj | time (s, all paths) |",
+        "| Target | paths (improved) | Σ‖v‖² | Σ‖a‖² | Σ‖j‖² | Δv | Δa | Δj | paper Σ‖v‖² | "
+        "paper Σ‖a‖² | paper Σ‖j‖² | paper Δv | paper Δa | paper Δj | time (s, all paths) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     paper0 = PAPER_TABLE2["none"]
@@ -249,7 +256,7 @@ def table2_markdown(metrics: dict, params: OptimizeParams, machine: str) -> str:
         else:
             rel = [_pct(row["relative_change"][t]) for t in TERMS]
             prel = [_pct(paper[i][0] / paper0[i][0] - 1) for i in range(3)]
-            paths, secs = str(row["paths"]), f"{row['seconds']:.1f}"
+            paths, secs = f"{row['paths']} ({row['improved']})", f"{row['seconds']:.1f}"
         pap = [f"{m:g} ± {s:g}" for m, s in paper]
         lines.append(
             f"| {LABELS[name]} | {paths} | {' | '.join(ours)} | {' | '.join(rel)} | "
@@ -258,7 +265,11 @@ def table2_markdown(metrics: dict, params: OptimizeParams, machine: str) -> str:
     lines += [
         "",
         "Δ = mean after / mean before − 1 on the same paths (ours); for the paper, its row "
-        "against its w/o-Opt. row.",
+        "against its w/o-Opt. row. Each path keeps its best iterate, so no path ends worse than "
+        "its straight line; *improved* counts the paths whose own objective went down at all. "
+        "Adam's steps have about the size of the learning rate whatever the gradient: a line "
+        "already smoother than that noise floor (our residual G maps a latent line to a nearly "
+        "uniform, straight joint path) cannot be improved and stays as it was.",
     ]
     ct = metrics.get("collision_term")
     if ct:
