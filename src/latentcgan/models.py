@@ -287,9 +287,12 @@ def model_from_checkpoint(payload: dict, path: str | Path = "checkpoint") -> Lat
     try:
         params = from_mapping(ModelParams, "model", payload["model_args"])
         g, e, d = build_networks(params)
-        g.load_state_dict(payload["generator"])
-        e.load_state_dict(payload["encoder"])
-        d.load_state_dict(payload["discriminator"])
+        for net, key in ((g, "generator"), (e, "encoder"), (d, "discriminator")):
+            state = dict(payload[key])
+            # checkpoints from before depth standardisation existed: identity standardisation
+            for buf in ("features.depth_mean", "features.depth_scale"):
+                state.setdefault(buf, net.state_dict()[buf])
+            net.load_state_dict(state)
     except (KeyError, RuntimeError) as exc:
         raise InputError(f"{path}: checkpoint does not match its model args ({exc})") from None
     return LatentModel(
