@@ -88,6 +88,7 @@ optimize:
   dense_max_step: 0.01
   max_queries: null
   batch_paths: null
+  device: cpu
   threads: 1
 # Timing race (config.TimingParams). CPU budget ~8 min: the first 16 test queries of each of the six
 # start-goal pairs (96 of 330), 3 trials; RRT/RRT-Connect/CAG capped at 5 s (paper: 60 s = paper profile).

@@ -27,6 +27,7 @@ train:
   checkpoint_every: 5000
 optimize:
   iterations: 2500
+  device: auto
 timing:
   queries_per_pair: null
   timeout_s: 60.0

@@ -373,6 +373,8 @@ class OptimizeParams:
     """Test queries used (the first n in grid order); None = all (paper: 330)."""
     batch_paths: int | None = None
     """Paths per Adam batch; None = all at once (lower it only if memory runs short)."""
+    device: str = "cpu"
+    """torch device of the optimisation: ``cpu``, ``cuda``, or ``auto`` (cuda when available)."""
     threads: int = 1
     """torch intra-op threads."""
 
@@ -390,6 +392,8 @@ class OptimizeParams:
             raise InputError(
                 "params keys optimize.collision_weight >= 0, dense_max_step > 0, threads >= 1"
             )
+        if self.device not in ("cpu", "cuda", "auto"):
+            raise InputError("params key optimize.device: expected cpu, cuda or auto")
         for key in ("max_queries", "batch_paths"):
             value = getattr(self, key)
             if value is not None and value < 1:

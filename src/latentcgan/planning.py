@@ -94,16 +94,23 @@ def latent_line(z_start, z_goal, steps: int = 200) -> np.ndarray | torch.Tensor:
     if steps < 2:
         raise InputError(f"steps={steps}: a latent path needs at least 2 waypoints")
     if isinstance(z_start, torch.Tensor):
-        t = torch.linspace(0.0, 1.0, steps, dtype=z_start.dtype)[None, :, None]
+        t = torch.linspace(0.0, 1.0, steps, dtype=z_start.dtype, device=z_start.device)
+        t = t[None, :, None]
         return z_start[:, None] + t * (z_goal - z_start)[:, None]
     z_start, z_goal = np.atleast_2d(z_start), np.atleast_2d(z_goal)
     t = np.linspace(0.0, 1.0, steps)[None, :, None]
     return z_start[:, None] + t * (z_goal - z_start)[:, None]
 
 
+def _device(network: torch.nn.Module) -> torch.device:
+    p = next(network.parameters(), None)
+    return p.device if p is not None else torch.device("cpu")
+
+
 def condition_gates(network: torch.nn.Module, depth) -> list[torch.Tensor]:
-    """A network's condition features for images (K, 60, 80) or (K, 1, 60, 80), no gradient."""
-    d = torch.as_tensor(np.asarray(depth, dtype=np.float32))
+    """A network's condition features for images (K, 60, 80) or (K, 1, 60, 80), no gradient
+    (on the network's device)."""
+    d = torch.as_tensor(np.asarray(depth, dtype=np.float32), device=_device(network))
     if d.dim() == 2:
         d = d[None]
     with torch.no_grad():
@@ -119,14 +126,16 @@ def generate_paths(
     """
     b, t, _ = z.shape
     flat = z.clamp(0.0, 1.0).reshape(b * t, 6)
+    index = torch.as_tensor(index, device=gates[0].device)
     out = generator.forward_features(flat, gates, index.repeat_interleave(t))
-    return (out.clamp(0.0, 1.0) * _RANGE + _LOWER).reshape(b, t, 6)
+    lower, span = _LOWER.to(out.device), _RANGE.to(out.device)
+    return (out.clamp(0.0, 1.0) * span + lower).reshape(b, t, 6)
 
 
 def joint_array(theta: torch.Tensor) -> np.ndarray:
     """A joint path tensor as float64 radians, clipped to the joint ranges (float32 rounding of
     G's clamped output can land 1e-7 rad outside them)."""
-    return np.clip(theta.detach().double().numpy(), JOINT_LOWER, JOINT_UPPER)
+    return np.clip(theta.detach().double().cpu().numpy(), JOINT_LOWER, JOINT_UPPER)
 
 
 def encode_postures(
@@ -135,7 +144,7 @@ def encode_postures(
     """z = E(theta, c) (B, 6) for postures (B, 6) radians under gates indexed by index (B,)."""
     x = torch.as_tensor(scale_joints(np.asarray(theta, dtype=float)), dtype=torch.float32)
     with torch.no_grad():
-        return encoder.forward_features(x, gates, index)
+        return encoder.forward_features(x.to(gates[0].device), gates, index.to(gates[0].device))
 
 
 # ----------------------------------------------------------------------------------- Adam
@@ -190,8 +199,13 @@ def optimize_latent_paths(
         raise InputError(f"schedule={schedule!r}: expected 'cosine' or 'constant'")
     if collision_weight > 0 and (discriminator is None or discriminator_gates is None):
         raise InputError("collision_weight > 0 needs the discriminator and its condition gates")
-    index = torch.as_tensor(np.asarray(index), dtype=torch.long)
-    z0 = torch.as_tensor(np.asarray(latent_init), dtype=torch.float32).clamp(0.0, 1.0)
+    device = gates[0].device
+    index = torch.as_tensor(np.asarray(index), dtype=torch.long, device=device)
+    if isinstance(latent_init, torch.Tensor):
+        z0 = latent_init.detach().to(device=device, dtype=torch.float32).clamp(0.0, 1.0)
+    else:
+        z0 = torch.as_tensor(np.asarray(latent_init), dtype=torch.float32, device=device)
+        z0 = z0.clamp(0.0, 1.0)
     if z0.dim() != 3 or z0.shape[-1] != 6 or z0.shape[1] < 2 or len(index) != len(z0):
         raise InputError(
             f"latent paths: expected (B, T>=2, 6) and index (B,), got {tuple(z0.shape)}"
@@ -212,7 +226,7 @@ def optimize_latent_paths(
         history = []
         t = z0.shape[1]
         best_inner = inner.detach().clone()
-        best = torch.full((len(z0),), float("inf"))
+        best = torch.full((len(z0),), float("inf"), device=device)
 
         def loss_of(z_inner):
             z = torch.cat([z0[:, :1], z_inner, z0[:, -1:]], dim=1)
@@ -220,7 +234,7 @@ def optimize_latent_paths(
             cost = objective_cost(objective, theta, alpha, beta)
             per_path = cost
             if collision_weight > 0:
-                x = ((theta - _LOWER) / _RANGE).reshape(-1, 6)
+                x = ((theta - _LOWER.to(device)) / _RANGE.to(device)).reshape(-1, 6)
                 logit = discriminator.forward_features(
                     x, discriminator_gates, index.repeat_interleave(t)
                 )
@@ -254,9 +268,9 @@ def optimize_latent_paths(
             for p, flag in zip(net.parameters(), flags, strict=True):
                 p.requires_grad_(flag)
     return OptimizeResult(
-        latent_path=z.double().numpy(),
+        latent_path=z.double().cpu().numpy(),
         joint_path=joint_array(theta),
-        cost=cost.double().numpy(),
+        cost=cost.double().cpu().numpy(),
         history=np.array(history),
         seconds=time.perf_counter() - t0,
         iterations=iterations,
@@ -316,7 +330,7 @@ def plan_latent(
             theta = generate_paths(model.generator, line, g_gates, index)
         z, cost = line, None
         theta_np = joint_array(theta[0])
-        z_np = z[0].double().numpy()
+        z_np = z[0].double().cpu().numpy()
     else:
         d_gates = condition_gates(model.discriminator, depth) if collision_weight > 0 else None
         result = optimize_latent_paths(
@@ -338,8 +352,8 @@ def plan_latent(
     return LatentPlan(
         latent_path=z_np,
         joint_path=theta_np,
-        z_start=z_s[0].double().numpy(),
-        z_goal=z_g[0].double().numpy(),
+        z_start=z_s[0].double().cpu().numpy(),
+        z_goal=z_g[0].double().cpu().numpy(),
         cost=cost,
         seconds=time.perf_counter() - t0,
     )

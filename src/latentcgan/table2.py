@@ -22,6 +22,7 @@ import torch
 
 from latentcgan.config import OptimizeParams
 from latentcgan.episodes import EpisodeLogger, RecordType
+from latentcgan.errors import InputError
 from latentcgan.planning import (
     condition_gates,
     cost_terms,
@@ -85,6 +86,13 @@ def run_optimize(
 ) -> list[PathSet]:
     """The straight lines (``none``), one optimised set per objective and, when
     ``collision_weight`` > 0, the ``<objective>+collision`` set. ``depth`` (495, 60, 80)."""
+    device = params.device
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda" and not torch.cuda.is_available():
+        raise InputError("params key optimize.device: cuda requested but torch sees no GPU")
+    for net in (model.generator, model.encoder, model.discriminator):
+        net.to(device)
     conditions, index = np.unique(queries.condition_index, return_inverse=True)
     images = depth[conditions]  # (K, 60, 80)
     index_t = torch.as_tensor(index, dtype=torch.long)
@@ -99,7 +107,7 @@ def run_optimize(
         PathSet(
             "none",
             theta,
-            line.double().numpy(),
+            line.double().cpu().numpy(),
             dense_free(scene, queries, theta, params.dense_max_step),
             cost_terms(theta),
             0.0,
