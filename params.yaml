@@ -106,6 +106,7 @@ timing:
   simplify: true
   shortcut_margin: 10
   seed: 0
+  device: cpu
   threads: 1
 # Time parameterisation (config.TrajectoryParams): TOPP-RA under the UR5e limits, 500 Hz samples.
 trajectory:

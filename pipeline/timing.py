@@ -31,7 +31,10 @@ if __name__ == "__main__":
     machine = machine_description(params.threads)
     metrics = summarize(trials, queries, params)
     growth = growth_rows(trials)
-    metrics.update(machine=machine, growth_slopes=growth_slopes(growth), variant=params.variant)
+    device = str(next(model.generator.parameters()).device)
+    metrics.update(
+        machine=machine, device=device, growth_slopes=growth_slopes(growth), variant=params.variant
+    )
     write_json("metrics/timing.json", metrics)
     write_json("plots/timing/growth.json", growth)
     write_text("reports/table3.md", table3_markdown(metrics, params, machine))

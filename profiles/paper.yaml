@@ -30,5 +30,6 @@ optimize:
   device: auto
 timing:
   queries_per_pair: null
+  device: auto
   timeout_s: 60.0
   cag_timeout_s: 60.0

@@ -431,6 +431,8 @@ class TimingParams:
     """CAG shortcuts each repaired stretch plus this many generated waypoints either side."""
     seed: int = 0
     """Base OMPL seed; trial k of a query uses seed + k."""
+    device: str = "cpu"
+    """torch device of E and G: ``cpu``, ``cuda``, or ``auto`` (cuda when available)."""
     threads: int = 1
     """torch intra-op threads (the machine has 2 cores shared by everyone)."""
 
@@ -449,6 +451,8 @@ class TimingParams:
             )
         if self.range is not None and not self.range > 0:
             raise InputError("params key timing.range: expected null or > 0")
+        if self.device not in ("cpu", "cuda", "auto"):
+            raise InputError("params key timing.device: expected cpu, cuda or auto")
 
 
 def _check_type(section: str, name: str, value, annotation) -> object:

@@ -36,6 +36,7 @@ import torch
 
 from latentcgan.config import TimingParams
 from latentcgan.episodes import EpisodeLogger, RecordType
+from latentcgan.errors import InputError
 from latentcgan.planning import (
     condition_gates,
     encode_postures,
@@ -185,6 +186,8 @@ class LatentTimer:
         e_gates = condition_gates(self.model.encoder, depth)
         z = encode_postures(self.model.encoder, np.stack([start, goal]), e_gates, index.repeat(2))
         z = z.clamp(0.0, 1.0)
+        if z.is_cuda:
+            torch.cuda.synchronize()  # the clock must see the GPU's work, not its queueing
         t1 = time.perf_counter()
         g_gates = condition_gates(self.model.generator, depth)
         with torch.no_grad():
@@ -290,6 +293,13 @@ def run_timing(
     model, scene: Scene, queries: Queries, depth: np.ndarray, rows: np.ndarray, p: TimingParams
 ) -> list[Trial]:
     """Every method on every selected query, trial by trial, interleaved (same load for all)."""
+    device = p.device
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda" and not torch.cuda.is_available():
+        raise InputError("params key timing.device: cuda requested but torch sees no GPU")
+    for net in (model.generator, model.encoder, model.discriminator):
+        net.to(device)
     timer = LatentTimer(model, p)
     trials: list[Trial] = []
     # warm-up outside the record: first torch calls and OMPL's import are slow
@@ -476,7 +486,8 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
     lines = [
         "# Table 3 — success rate and planning time",
         "",
-        f"Machine: {machine}. All methods in one process, query by query and trial by trial "
+        f"Machine: {machine}; networks on {metrics.get('device', 'cpu')}. All methods in one "
+        "process, query by query and trial by trial "
         f"({metrics['queries']} test queries, {p.trials} trials each"
         + (
             f", the first {p.queries_per_pair} test queries of each start-goal pair in grid order"
