@@ -8,11 +8,14 @@ collect:
   workers: 2
   shard_size: 10000
   chunk_size: 500
-# G, E, D (config.ModelParams; paper: network-design table = profiles/paper.yaml). CPU profile
-# departures from the paper: trunk and FC_obs width 128 instead of 256/512/1024 (the paper's nets
-# run ~1.5 steps/s here and cannot be trained on this CPU); residual G = z + r(z, c) and
-# E = theta + r(theta, c) (spectral norm on 6 layers makes a plain net start as a constant map and
-# learn the identity L_map asks for very slowly at CPU budgets).
+# G, E, D (config.ModelParams; the paper's network table is profiles/paper.yaml). The CPU
+# profile departs from the paper in: trunk and FC_obs width 128 instead of 256/512/1024 (the
+# paper's nets run ~1.5 steps/s here and cannot be trained on this CPU); residual G = z + r(z, c)
+# and E = theta + r(theta, c) (with spectral norm on 6 layers a plain net starts as a constant map:
+# the paper-architecture run collapsed onto safe postures with 80 cm reconstruction errors at this
+# budget, experiment E00 of the issue-3 note); E's codes squashed into [0.05, 0.95] (keeps region
+# endpoints off the cube's faces; E04). BN as in the paper (batch_norm: true); the no-BN +
+# standardised-depth alternative collided less but reconstructed worse (E05).
 model:
   trunk: [128, 128, 128, 128, 128, 128, 128]
   gated: [3, 4, 5]
@@ -21,14 +24,21 @@ model:
   spectral_norm: true
   negative_slope: 0.2
   residual: true
-  encoder_margin: null
-# Training (config.TrainParams). Budget on this 2-core machine: full ~25 min, no_map and no_col
-# ~10 min each (step-based). Departures from the paper (paper values in profiles/paper.yaml):
-# lr 1e-3 with cosine decay and batch 512 (paper: not given); the extensions below (off in the
-# paper profile) are documented in config.TrainParams and in the issue-3 note.
+  encoder_margin: 0.05
+  batch_norm: true
+  standardize_depth: false
+# Training (config.TrainParams). Budget, step-based: full 6000 steps (~12 min alone on this 2-core
+# machine at ~8 steps/s, ~25 min when it is shared), no_map and no_col 2500 steps each (not trained
+# alike: the paper gives no step counts; the budget asks for ~10 min each). Departures from the
+# paper (its values are in profiles/paper.yaml): lr 1e-3 with cosine decay to 5 %, batch 512 free
+# postures over 8 conditions (paper: not given); the 10 cm clearance switch acts on L_map only
+# (switch_rec: false: region postures 5-10 cm from the shelf otherwise never get L_rec); half of
+# each batch's free postures have the flange in or within 5 cm of a start/goal region
+# (region_fraction). Line-training extensions (line_fraction, lambda_line) stay off: they made
+# lines collision-free by collapsing G (E03, E06-E08 of the issue-3 note).
 train:
-  steps: 12000
-  ablation_steps: 5000
+  steps: 6000
+  ablation_steps: 2500
   batch_size: 512
   conditions_per_batch: 8
   lr: 0.001

@@ -9,6 +9,8 @@ model:
   obs_width: 1024
   residual: false
   encoder_margin: null
+  batch_norm: true
+  standardize_depth: false
 train:
   steps: 200000
   ablation_steps: null
