@@ -66,6 +66,7 @@ train:
   checkpoint_every: 500
   quality_conditions: 110
   threads: 1
+  device: cpu
 queries:
   per_condition: 3
   seed: 0

@@ -27,6 +27,7 @@ train:
   col_warmup_steps: 0
   validate_every: 5000
   checkpoint_every: 5000
+  device: auto
 optimize:
   iterations: 2500
   device: auto

@@ -141,3 +141,14 @@ def test_train_stage_runs_the_three_variants(repo_copy):
         assert metrics["steps"] == steps and "a/generated_any" in metrics["quality_test"]
         assert (repo_copy / "logs" / "train" / variant / "plots" / "metrics" / "loss").is_dir()
         assert not (repo_copy / "checkpoints" / variant / "resume.pt").exists()
+
+
+def test_device_resolution():
+    assert T.resolve_device("cpu").type == "cpu"
+    expected = "cuda" if torch.cuda.is_available() else "cpu"
+    assert T.resolve_device("auto").type == expected
+    if not torch.cuda.is_available():
+        with pytest.raises(InputError, match="train.device"):
+            T.resolve_device("cuda")
+    with pytest.raises(InputError, match="train.device"):
+        TrainParams(device="tpu").validate()

@@ -163,8 +163,14 @@ class TrainParams:
     """Test conditions of the final quality figures in metrics/train/<variant>.json (0: skip)."""
     threads: int = 1
     """torch intra-op threads (two single-thread runs use 2 cores best)."""
+    device: str = "cpu"
+    """torch device of the networks: ``cpu``, ``cuda``, or ``auto`` (cuda when available)."""
 
     def validate(self) -> None:
+        if self.device not in ("cpu", "cuda", "auto"):
+            raise InputError(
+                f"params key train.device: expected cpu, cuda or auto, got {self.device!r}"
+            )
         positive = {
             "steps": self.steps,
             "batch_size": self.batch_size,

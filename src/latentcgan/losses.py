@@ -40,8 +40,8 @@ def switch_weights(
     near_ok = (clearance >= clearance_switch).float()
     col_weight = torch.where(
         shelf_collision,
-        torch.as_tensor(lambda_col_shelf, dtype=torch.float32),
-        torch.as_tensor(lambda_col, dtype=torch.float32),
+        torch.as_tensor(lambda_col_shelf, dtype=torch.float32, device=clearance.device),
+        torch.as_tensor(lambda_col, dtype=torch.float32, device=clearance.device),
     )
     return near_ok, col_weight
 

@@ -182,12 +182,19 @@ class LatentModel:
         for net in (self.generator, self.encoder, self.discriminator):
             net.eval()
 
-    @staticmethod
-    def _depth(depth) -> torch.Tensor:
+    @property
+    def device(self) -> torch.device:
+        """Where the networks live (the helpers follow it; results come back as numpy)."""
+        return next(self.generator.parameters()).device
+
+    def _depth(self, depth) -> torch.Tensor:
         arr = np.asarray(depth, dtype=np.float32)
         if arr.shape != DEPTH_SHAPE:
             raise InputError(f"depth image: expected shape {DEPTH_SHAPE}, got {arr.shape}")
-        return torch.from_numpy(arr)[None, None]  # (1, 1, 60, 80)
+        return torch.from_numpy(arr)[None, None].to(self.device)  # (1, 1, 60, 80)
+
+    def _tensor(self, arr: np.ndarray) -> torch.Tensor:
+        return torch.as_tensor(arr, dtype=torch.float32, device=self.device)
 
     @staticmethod
     def _rows(x, what: str) -> np.ndarray:
@@ -200,8 +207,8 @@ class LatentModel:
     @torch.no_grad()
     def encode(self, theta, depth) -> np.ndarray:
         """z = E(theta, c): postures (N, 6) radians -> latent codes (N, 6) (float64)."""
-        x = torch.as_tensor(scale_joints(self._rows(theta, "theta")), dtype=torch.float32)
-        return self.encoder(x, self._depth(depth)).double().numpy()
+        x = self._tensor(scale_joints(self._rows(theta, "theta")))
+        return self.encoder(x, self._depth(depth)).double().cpu().numpy()
 
     @torch.no_grad()
     def generate(self, z, depth) -> np.ndarray:
@@ -209,15 +216,15 @@ class LatentModel:
 
         G's scaled output is clamped to [0, 1] too, so every posture is inside the joint ranges.
         """
-        zt = torch.as_tensor(self._rows(z, "z"), dtype=torch.float32).clamp(0.0, 1.0)
+        zt = self._tensor(self._rows(z, "z")).clamp(0.0, 1.0)
         out = self.generator(zt, self._depth(depth)).clamp(0.0, 1.0)
-        return unscale_joints(out.double().numpy())
+        return unscale_joints(out.double().cpu().numpy())
 
     @torch.no_grad()
     def discriminator_logit(self, theta, depth) -> np.ndarray:
         """D's logit (N,) for postures (N, 6) radians (high = looks like a free data posture)."""
-        x = torch.as_tensor(scale_joints(self._rows(theta, "theta")), dtype=torch.float32)
-        return self.discriminator(x, self._depth(depth))[:, 0].double().numpy()
+        x = self._tensor(scale_joints(self._rows(theta, "theta")))
+        return self.discriminator(x, self._depth(depth))[:, 0].double().cpu().numpy()
 
 
 def build_networks(params: ModelParams, seed: int = 0) -> tuple[Generator, Encoder, Discriminator]:

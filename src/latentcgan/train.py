@@ -159,8 +159,11 @@ class Batch:
     line_t: torch.Tensor  # (L, 1)
 
 
-def sample_batch(data: TrainingData, params: TrainParams, gen: torch.Generator) -> Batch:
-    """One batch (see :class:`Batch`), drawn with ``gen`` only (reproducible, resumable)."""
+def sample_batch(
+    data: TrainingData, params: TrainParams, gen: torch.Generator, device: str = "cpu"
+) -> Batch:
+    """One batch (see :class:`Batch`), drawn on the CPU with ``gen`` only (reproducible,
+    resumable), then moved to ``device``."""
     n_cond = data.depth.shape[0]
     k = min(params.conditions_per_batch, n_cond)
     b = params.batch_size
@@ -178,7 +181,7 @@ def sample_batch(data: TrainingData, params: TrainParams, gen: torch.Generator) 
     bb = _draw(data.endpoints, c_of[:n_line], gen)
     t = torch.rand(n_line, 1, generator=gen)
     shelf_col = data.shelf[i_col, c_of]
-    return Batch(
+    batch = Batch(
         depth=data.depth[cond],
         cond=cond,
         index=index,
@@ -191,6 +194,9 @@ def sample_batch(data: TrainingData, params: TrainParams, gen: torch.Generator) 
         line_b=data.x[bb],
         line_t=t,
     )
+    if str(device) == "cpu":
+        return batch
+    return Batch(**{f.name: getattr(batch, f.name).to(device) for f in dataclasses.fields(batch)})
 
 
 # --------------------------------------------------------------------------------------- state
@@ -264,6 +270,15 @@ def init_state(
         opt_c = torch.optim.Adam(classifier.parameters(), lr=params.lr, betas=(0.9, 0.999))
     rng = torch.Generator().manual_seed(params.seed)
     return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng)
+
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` -> cuda when available, else cpu; ``cuda`` without a GPU is an InputError."""
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise InputError("params key train.device: cuda asked for but torch sees no GPU")
+    return torch.device(name)
 
 
 def learning_rate(params: TrainParams, step: int) -> float:
@@ -385,8 +400,8 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
         x = torch.cat([batch.x_free, batch.x_col])
         y = torch.cat(
             [
-                torch.zeros(len(batch.x_free), dtype=torch.bool),
-                torch.ones(len(batch.x_col), dtype=torch.bool),
+                torch.zeros(len(batch.x_free), dtype=torch.bool, device=x.device),
+                torch.ones(len(batch.x_col), dtype=torch.bool, device=x.device),
             ]
         )
         logit = clf(x, batch.depth, torch.cat([idx, idx]))[:, 0]
@@ -456,15 +471,21 @@ def train(
     """
     torch.set_num_threads(params.threads)
     params = variant_params(params, variant)
+    device = resolve_device(params.device)
     data = prepare_data(dataset, depth_table)
-    fp = _fingerprint(model_params, params, variant, data.fingerprint)
+    # the device is not part of the fingerprint: a run may resume on another device
+    fp = _fingerprint(
+        model_params, dataclasses.replace(params, device="cpu"), variant, data.fingerprint
+    )
     state = init_state(model_params, params, data.depth)
+    for mod in state.modules().values():
+        mod.to(device)  # in place: the optimisers keep their parameters
     checkpoint = Path(checkpoint)
     resumed_from = 0
     if checkpoint.is_file():
         saved = torch.load(checkpoint, map_location="cpu", weights_only=False)
         if saved.get("fingerprint") == fp:
-            state.load_state_dict(saved["state"])
+            state.load_state_dict(saved["state"])  # Adam moves its state to the params' device
             resumed_from = state.step
         else:
             checkpoint.unlink()  # other params or data: start afresh
@@ -508,7 +529,7 @@ def train(
     for mod in state.modules().values():
         mod.train()
     while state.step < params.steps:
-        batch = sample_batch(data, params, state.rng)
+        batch = sample_batch(data, params, state.rng, device)
         m = train_step(state, batch, params)
         for k, v in m.items():
             acc.setdefault(k, []).append(v)
