@@ -1,21 +1,24 @@
+# Every command imports the package from this checkout (PYTHONPATH=src), not from wherever it
+# was pip-installed: queued DVC experiments run in temporary copies of the repository and must
+# run their own code.
 stages:
   conditions:
-    cmd: python pipeline/conditions.py
+    cmd: PYTHONPATH=src python pipeline/conditions.py
     deps:
       - pipeline/conditions.py
-      - src/latentcgan/scene.py
-      - src/latentcgan/conditions.py
+      - src/latentcgan/world/scene.py
+      - src/latentcgan/world/conditions.py
     params:
       - scene
     outs:
       - data/conditions.npz
   collect:
-    cmd: python pipeline/collect.py
+    cmd: PYTHONPATH=src python pipeline/collect.py
     deps:
       - pipeline/collect.py
-      - src/latentcgan/scene.py
-      - src/latentcgan/conditions.py
-      - src/latentcgan/dataset.py
+      - src/latentcgan/world/scene.py
+      - src/latentcgan/world/conditions.py
+      - src/latentcgan/world/dataset.py
     params:
       - collect
     outs:
@@ -23,20 +26,23 @@ stages:
     metrics:
       - metrics/collect.json:
           cache: false
+      - metrics/timings/collect.json:
+          cache: false
   train:
     foreach: [full, no_map, no_col]
     do:
-      cmd: python pipeline/train.py ${item}
+      cmd: PYTHONPATH=src python pipeline/train.py ${item}
       deps:
         - pipeline/train.py
-        - src/latentcgan/train.py
-        - src/latentcgan/models.py
-        - src/latentcgan/losses.py
-        - src/latentcgan/quality.py
-        - src/latentcgan/regions.py
-        - src/latentcgan/scene.py
-        - src/latentcgan/conditions.py
-        - src/latentcgan/dataset.py
+        - src/latentcgan/learning/train.py
+        - src/latentcgan/hardware.py
+        - src/latentcgan/learning/models.py
+        - src/latentcgan/learning/losses.py
+        - src/latentcgan/learning/quality.py
+        - src/latentcgan/world/regions.py
+        - src/latentcgan/world/scene.py
+        - src/latentcgan/world/conditions.py
+        - src/latentcgan/world/dataset.py
         - data/dataset
         - data/conditions.npz
       params:
@@ -50,14 +56,16 @@ stages:
       metrics:
         - metrics/train/${item}.json:
             cache: false
+        - metrics/timings/train/${item}.json:
+            cache: false
   queries:
-    cmd: python pipeline/queries.py
+    cmd: PYTHONPATH=src python pipeline/queries.py
     deps:
       - pipeline/queries.py
-      - src/latentcgan/queries.py
-      - src/latentcgan/regions.py
-      - src/latentcgan/scene.py
-      - src/latentcgan/conditions.py
+      - src/latentcgan/world/queries.py
+      - src/latentcgan/world/regions.py
+      - src/latentcgan/world/scene.py
+      - src/latentcgan/world/conditions.py
     params:
       - queries
     outs:
@@ -68,18 +76,18 @@ stages:
   evaluate:
     foreach: [full, no_map, no_col]
     do:
-      cmd: python pipeline/evaluate.py ${item}
+      cmd: PYTHONPATH=src python pipeline/evaluate.py ${item}
       deps:
         - pipeline/evaluate.py
-        - src/latentcgan/evaluate.py
-        - src/latentcgan/episodes.py
-        - src/latentcgan/record_episodes.py
-        - src/latentcgan/record_rerun.py
-        - src/latentcgan/regions.py
-        - src/latentcgan/queries.py
-        - src/latentcgan/models.py
-        - src/latentcgan/scene.py
-        - src/latentcgan/conditions.py
+        - src/latentcgan/experiments/evaluation.py
+        - src/latentcgan/recording/episodes.py
+        - src/latentcgan/recording/episode_recordings.py
+        - src/latentcgan/recording/rerun_recordings.py
+        - src/latentcgan/world/regions.py
+        - src/latentcgan/world/queries.py
+        - src/latentcgan/learning/models.py
+        - src/latentcgan/world/scene.py
+        - src/latentcgan/world/conditions.py
         - data/queries.npz
         - data/conditions.npz
         - models/${item}/model.pt
@@ -93,12 +101,13 @@ stages:
       metrics:
         - metrics/evaluate/${item}.json:
             cache: false
+        - metrics/timings/evaluate/${item}.json:
+            cache: false
   table1:
-    cmd: python pipeline/table1.py
+    cmd: PYTHONPATH=src python pipeline/table1.py
     deps:
       - pipeline/table1.py
-      - src/latentcgan/table1.py
-      - src/latentcgan/evaluate.py
+      - src/latentcgan/experiments/evaluation.py
       - metrics/evaluate/full.json
       - metrics/evaluate/no_map.json
       - metrics/evaluate/no_col.json
@@ -106,17 +115,18 @@ stages:
       - reports/table1.md:
           cache: false
   optimize:
-    cmd: python pipeline/optimize.py
+    cmd: PYTHONPATH=src python pipeline/optimize.py
     deps:
       - pipeline/optimize.py
-      - src/latentcgan/table2.py
-      - src/latentcgan/table3.py
-      - src/latentcgan/planning.py
-      - src/latentcgan/repair.py
-      - src/latentcgan/episodes.py
-      - src/latentcgan/models.py
-      - src/latentcgan/queries.py
-      - src/latentcgan/scene.py
+      - src/latentcgan/experiments/stage_inputs.py
+      - src/latentcgan/hardware.py
+      - src/latentcgan/experiments/optimization.py
+      - src/latentcgan/planning/latent.py
+      - src/latentcgan/planning/repair.py
+      - src/latentcgan/recording/episodes.py
+      - src/latentcgan/learning/models.py
+      - src/latentcgan/world/queries.py
+      - src/latentcgan/world/scene.py
       - data/queries.npz
       - data/conditions.npz
       - models/${optimize.variant}/model.pt
@@ -140,16 +150,18 @@ stages:
   timing:
     # Wall-clock timings: metrics/timing.json records the machine; rerun with
     # `dvc repro -f timing` (or --no-run-cache) to measure afresh instead of restoring.
-    cmd: python pipeline/timing.py
+    cmd: PYTHONPATH=src python pipeline/timing.py
     deps:
       - pipeline/timing.py
-      - src/latentcgan/table3.py
-      - src/latentcgan/planning.py
-      - src/latentcgan/repair.py
-      - src/latentcgan/episodes.py
-      - src/latentcgan/models.py
-      - src/latentcgan/queries.py
-      - src/latentcgan/scene.py
+      - src/latentcgan/experiments/stage_inputs.py
+      - src/latentcgan/hardware.py
+      - src/latentcgan/experiments/timing_race.py
+      - src/latentcgan/planning/latent.py
+      - src/latentcgan/planning/repair.py
+      - src/latentcgan/recording/episodes.py
+      - src/latentcgan/learning/models.py
+      - src/latentcgan/world/queries.py
+      - src/latentcgan/world/scene.py
       - data/queries.npz
       - data/conditions.npz
       - models/${timing.variant}/model.pt
@@ -171,21 +183,22 @@ stages:
           x: difficulty_checks
           y: time_ms
   export:
-    # Sample trajectories (src/latentcgan/exports.py): every test query of the first
+    # Sample trajectories (src/latentcgan/experiments/sample_exports.py): every test query of the first
     # export.conditions test conditions, straight latent line and optimised, CAG, TOPP-RA.
-    cmd: python pipeline/export.py
+    cmd: PYTHONPATH=src python pipeline/export.py
     deps:
       - pipeline/export.py
-      - src/latentcgan/exports.py
-      - src/latentcgan/solve.py
-      - src/latentcgan/trajectory.py
-      - src/latentcgan/export_mcap.py
-      - src/latentcgan/record_rerun.py
-      - src/latentcgan/planning.py
-      - src/latentcgan/repair.py
-      - src/latentcgan/models.py
-      - src/latentcgan/queries.py
-      - src/latentcgan/scene.py
+      - src/latentcgan/experiments/sample_exports.py
+      - src/latentcgan/motion/solve.py
+      - src/latentcgan/motion/trajectory.py
+      - src/latentcgan/recording/trajectory_mcap.py
+      - src/latentcgan/recording/rerun_recordings.py
+      - src/latentcgan/recording/solution_files.py
+      - src/latentcgan/planning/latent.py
+      - src/latentcgan/planning/repair.py
+      - src/latentcgan/learning/models.py
+      - src/latentcgan/world/queries.py
+      - src/latentcgan/world/scene.py
       - data/queries.npz
       - data/conditions.npz
       - models/full/model.pt
@@ -201,13 +214,13 @@ stages:
       - metrics/export.json:
           cache: false
   report:
-    cmd: python pipeline/report.py
+    cmd: PYTHONPATH=src python pipeline/report.py
     deps:
       - pipeline/report.py
-      - src/latentcgan/report.py
-      - src/latentcgan/table1.py
-      - src/latentcgan/table2.py
-      - src/latentcgan/table3.py
+      - src/latentcgan/experiments/report.py
+      - src/latentcgan/experiments/evaluation.py
+      - src/latentcgan/experiments/optimization.py
+      - src/latentcgan/experiments/timing_race.py
       - metrics/collect.json
       - metrics/train
       - metrics/evaluate

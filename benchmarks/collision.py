@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from latentcgan.files import write_json
-from latentcgan.scene import JOINT_LOWER, JOINT_UPPER, Condition, Scene
+from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Condition, Scene
 
 
 def bare_loop(model, data, qadr, thetas) -> None:

@@ -25,16 +25,16 @@ import numpy as np
 import torch
 
 from latentcgan.files import write_json
-from latentcgan.planning import (
+from latentcgan.hardware import machine_description
+from latentcgan.planning.latent import (
     condition_gates,
     encode_postures,
     generate_paths,
     joint_array,
     latent_line,
 )
-from latentcgan.repair import plan_ompl, segment_collisions
-from latentcgan.scene import JOINT_LOWER, JOINT_UPPER, Condition, Scene
-from latentcgan.table3 import machine_description
+from latentcgan.planning.repair import plan_ompl, segment_collisions
+from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Condition, Scene
 
 
 def median_time(fn, repeats: int) -> float:
@@ -87,10 +87,10 @@ def matmul_rate(threads: int, n: int = 1024, repeats: int = 5) -> float:
 def load(args):
     if args.untrained:
         from latentcgan.config import ModelParams, load_section
-        from latentcgan.models import build_model
+        from latentcgan.learning.models import build_model
 
         return build_model(load_section("model", ModelParams), seed=0), "untrained (params.yaml)"
-    from latentcgan.models import load_model
+    from latentcgan.learning.models import load_model
 
     return load_model(args.model), args.model
 
@@ -100,7 +100,7 @@ def queries_for(args, scene: Scene):
     path = Path("data/queries.npz")
     if path.is_file() and Path("data/conditions.npz").is_file():
         from latentcgan.files import load_npz
-        from latentcgan.queries import load_queries
+        from latentcgan.world.queries import load_queries
 
         q = load_queries(path).of_split("test")
         rows = np.arange(min(args.queries, len(q)))

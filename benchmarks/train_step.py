@@ -19,11 +19,11 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from latentcgan import train as T
-from latentcgan.conditions import conditions
 from latentcgan.config import ModelParams, TrainParams, from_mapping, load_raw, merge
-from latentcgan.dataset import Dataset
 from latentcgan.files import write_json
+from latentcgan.learning import train as T
+from latentcgan.world.conditions import conditions
+from latentcgan.world.dataset import Dataset
 
 STEPS = {"tiny": 30, "cpu": 15, "paper": 3}
 
@@ -33,7 +33,7 @@ def synthetic_dataset(n: int = 4000, seed: int = 0) -> Dataset:
     rng = np.random.default_rng(seed)
     c = len(conditions("train"))
     x = rng.random((n, 6))
-    from latentcgan.scene import unscale_joints
+    from latentcgan.world.scene import unscale_joints
 
     return Dataset(
         joints=unscale_joints(x),

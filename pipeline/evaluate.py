@@ -4,15 +4,20 @@ import sys
 
 import torch
 
-from latentcgan.conditions import SPLITS
 from latentcgan.config import EvaluateParams, load_section, to_dict
-from latentcgan.episodes import episode_log_path
-from latentcgan.evaluate import episode_records, evaluate_model, log_episodes, rerun_sample
-from latentcgan.files import load_npz, write_json
-from latentcgan.models import load_model
-from latentcgan.queries import load_queries
-from latentcgan.record_episodes import record_episodes
-from latentcgan.scene import Scene
+from latentcgan.experiments.evaluation import (
+    episode_records,
+    evaluate_model,
+    log_episodes,
+    rerun_sample,
+)
+from latentcgan.files import load_npz, write_metrics
+from latentcgan.learning.models import load_model
+from latentcgan.recording.episode_recordings import record_episodes
+from latentcgan.recording.episodes import episode_log_path
+from latentcgan.world.conditions import SPLITS
+from latentcgan.world.queries import load_queries
+from latentcgan.world.scene import Scene
 
 if __name__ == "__main__":
     (variant,) = sys.argv[1:]
@@ -24,7 +29,7 @@ if __name__ == "__main__":
     scene = Scene()
     metrics, episodes, wrong = evaluate_model(model, queries, depth, params, scene)
     metrics.update(variant=variant, model_step=model.step)
-    write_json(f"metrics/evaluate/{variant}.json", metrics)
+    write_metrics(f"metrics/evaluate/{variant}.json", metrics, ["seconds"])
     run = {"stage": "evaluate", "variant": variant, "model_step": model.step, "splits": SPLITS}
     log_episodes(
         episode_log_path("evaluate", variant),

@@ -4,7 +4,7 @@ exports/index.json, metrics/export.json."""
 import torch
 
 from latentcgan.config import ExportParams, PlanParams, TrajectoryParams, load_section
-from latentcgan.exports import export_samples
+from latentcgan.experiments.sample_exports import export_samples
 from latentcgan.files import write_json
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 from latentcgan.config import QueriesParams, load_section
 from latentcgan.files import write_json
-from latentcgan.queries import make_queries, save_queries
+from latentcgan.world.queries import make_queries, save_queries
 
 if __name__ == "__main__":
     params = load_section("queries", QueriesParams)

@@ -3,9 +3,8 @@
 import json
 from pathlib import Path
 
-from latentcgan.evaluate import VARIANTS
+from latentcgan.experiments.evaluation import VARIANTS, table1_markdown
 from latentcgan.files import write_text
-from latentcgan.table1 import table1_markdown
 
 if __name__ == "__main__":
     metrics = {

@@ -3,9 +3,9 @@
 import sys
 
 from latentcgan.config import ModelParams, TrainParams, load_section
-from latentcgan.dataset import load_dataset
-from latentcgan.files import load_npz, write_json
-from latentcgan.train import train
+from latentcgan.files import load_npz, write_metrics
+from latentcgan.learning.train import train
+from latentcgan.world.dataset import load_dataset
 
 if __name__ == "__main__":
     variant = sys.argv[1]
@@ -19,4 +19,4 @@ if __name__ == "__main__":
         log_dir=f"logs/train/{variant}",
         checkpoint=f"checkpoints/{variant}/resume.pt",
     )
-    write_json(f"metrics/train/{variant}.json", metrics)
+    write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])

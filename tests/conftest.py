@@ -20,7 +20,7 @@ BIN = Path(sys.executable).parent
 
 @pytest.fixture(scope="session")
 def scene():
-    from latentcgan.scene import Condition, Scene
+    from latentcgan.world.scene import Condition, Scene
 
     return Scene(Condition(0.65, 0.0, 0.55))
 

@@ -19,7 +19,7 @@ from latentcgan.errors import InputError
 
 def parse_posture(text: str, what: str = "posture") -> np.ndarray:
     """Parse ``"q1,...,q6"`` (radians) into a validated (6,) array."""
-    from latentcgan.scene import validate_postures
+    from latentcgan.world.scene import validate_postures
 
     parts = [p for p in text.replace(" ", "").split(",") if p != ""]
     try:
@@ -35,7 +35,7 @@ def parse_posture(text: str, what: str = "posture") -> np.ndarray:
 
 def read_postures(path: str) -> np.ndarray:
     """Read an N x 6 array of postures (radians) from ``.npy`` or ``.csv``; validate it."""
-    from latentcgan.scene import validate_postures
+    from latentcgan.world.scene import validate_postures
 
     p = Path(path)
     if not p.is_file():
@@ -74,7 +74,7 @@ def _add_check(sub) -> None:
 
 
 def _cmd_check(args) -> int:
-    from latentcgan.scene import Condition, Scene
+    from latentcgan.world.scene import Condition, Scene
 
     condition = Condition.parse(args.condition)
     thetas = parse_posture(args.posture)[None] if args.posture else read_postures(args.postures)
@@ -172,11 +172,17 @@ def _cmd_plan(args) -> int:
     import hashlib
 
     from latentcgan.config import PlanParams, TrajectoryParams
-    from latentcgan.export_mcap import ExportInfo, export_bytes
-    from latentcgan.files import write_bytes
-    from latentcgan.scene import Condition, Scene
-    from latentcgan.solve import OBJECTIVES, PLANNERS, PlanningError, check_query, solve_query
-    from latentcgan.trajectory import TrajectoryError
+    from latentcgan.motion.solve import (
+        OBJECTIVES,
+        PLANNERS,
+        PlanningError,
+        check_query,
+        solve_query,
+    )
+    from latentcgan.motion.trajectory import TrajectoryError
+    from latentcgan.recording.solution_files import write_solution_files
+    from latentcgan.recording.trajectory_mcap import ExportInfo, export_bytes
+    from latentcgan.world.scene import Condition, Scene
 
     condition = Condition.parse(args.condition)
     start = parse_posture(args.start, "start")
@@ -195,7 +201,7 @@ def _cmd_plan(args) -> int:
     rrd = _output_path(args.rrd, ".rrd", "--rrd") if args.rrd else None
     model = None
     if args.planner == "latent":
-        from latentcgan.models import load_model
+        from latentcgan.learning.models import load_model
 
         model = load_model(_model_file(args.model))
     scene = Scene(condition)
@@ -212,20 +218,9 @@ def _cmd_plan(args) -> int:
     except (PlanningError, TrajectoryError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    if rrd is not None:
-        from latentcgan.record_rerun import record_trajectory
-
-        key = f"{args.condition}|{args.start}|{args.goal}|{args.planner}|{args.objective}"
-        record_trajectory(
-            rrd,
-            scene,
-            solution.trajectory,
-            solution.joint_path,
-            depth,
-            recording_id="plan-" + hashlib.sha256(key.encode()).hexdigest()[:16],
-            latent_path=solution.latent_path,
-        )
-    write_bytes(out, data)
+    key = f"{args.condition}|{args.start}|{args.goal}|{args.planner}|{args.objective}"
+    recording_id = "plan-" + hashlib.sha256(key.encode()).hexdigest()[:16]
+    write_solution_files(out, data, scene, solution, depth, rrd, recording_id)
     print(
         f"query: condition {condition.x:g},{condition.y:g},{condition.h:g}, planner "
         f"{args.planner}, objective {args.objective}"
@@ -259,8 +254,8 @@ def _add_show(sub) -> None:
 
 
 def _cmd_show(args) -> int:
-    from latentcgan.record_rerun import record_scene
-    from latentcgan.scene import Condition, Scene
+    from latentcgan.recording.rerun_recordings import record_scene
+    from latentcgan.world.scene import Condition, Scene
 
     condition = Condition.parse(args.condition)
     theta = parse_posture(args.posture)

@@ -83,3 +83,41 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise InputError(f"{path}: no such file") from None
     except (OSError, ValueError, zipfile.BadZipFile) as exc:
         raise InputError(f"{path}: not a readable .npz archive ({exc})") from None
+
+
+#: Where the wall-clock half of a stage's metrics goes (see :func:`write_metrics`).
+TIMINGS_DIR = Path("metrics/timings")
+
+
+def split_wall_clock(metrics: dict, wall_clock: list[str]) -> tuple[dict, dict]:
+    """Split ``metrics`` into (deterministic, wall-clock) dicts. ``wall_clock`` lists key paths
+    such as ``"seconds"`` or ``"rows/*/seconds"`` (``*`` = every key at that level); the
+    wall-clock dict keeps the same nesting. ``metrics`` itself is not changed."""
+
+    def take(src: dict, parts: list[str], out: dict) -> None:
+        keys = list(src) if parts[0] == "*" else [parts[0]]
+        for key in keys:
+            if key not in src:
+                continue
+            if len(parts) == 1:
+                out[key] = src.pop(key)
+            elif isinstance(src[key], dict):
+                take(src[key], parts[1:], out.setdefault(key, {}))
+                if not out[key]:
+                    del out[key]
+
+    rest = json.loads(json.dumps(metrics, default=_json_default))
+    timings: dict = {}
+    for path in wall_clock:
+        take(rest, path.split("/"), timings)
+    return rest, timings
+
+
+def write_metrics(path: str | os.PathLike, metrics: dict, wall_clock: list[str]) -> None:
+    """Write ``metrics`` to ``path`` without its wall-clock keys, and those keys (same nesting)
+    to ``metrics/timings/<path relative to metrics/>``, so that rerunning a stage on the same
+    inputs changes only the timings file."""
+    rest, timings = split_wall_clock(metrics, wall_clock)
+    path = Path(path)
+    write_json(path, rest)
+    write_json(TIMINGS_DIR / path.relative_to("metrics"), timings)

@@ -1,0 +1,584 @@
+"""Training of G, E, D (paper §Method): alternating D and G/E Adam steps, seeded and resumable.
+
+One step:
+1. draw ``conditions_per_batch`` training conditions and, for each, free and colliding
+   (posture, condition) pairs from the dataset, plus uniform codes z (some on latent lines
+   between encoded region postures when ``line_fraction`` > 0);
+2. D step on -(lambda_GAN L_GAN + lambda_col L_col) (``losses.discriminator_loss``);
+3. G/E step on lambda_GAN L_GAN(G) + lambda_rec L_rec + lambda_map L_map (+ the extension
+   lambda_line x classifier collision penalty on line points), with the clearance switch;
+4. the extension's collision classifier (same architecture as D) on the labels, when used.
+
+Condition features are computed once per network and step for the K distinct images.
+
+Outputs per variant: ``models/<variant>/model.pt`` (self-describing), DVCLive curves in
+``logs/train/<variant>/`` and ``metrics/train/<variant>.json`` (final validation, quality on the
+test conditions, timing). ``checkpoints/<variant>/resume.pt`` (weights, optimisers, RNG states)
+is written every ``checkpoint_every`` steps and deleted when the run completes; a rerun with the
+same params and data resumes from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from latentcgan.config import ModelParams, TrainParams, to_dict
+from latentcgan.errors import InputError
+from latentcgan.files import atomic_path
+from latentcgan.hardware import resolve_device
+from latentcgan.learning import losses
+from latentcgan.learning.models import (
+    Discriminator,
+    LatentModel,
+    build_networks,
+    save_model,
+)
+from latentcgan.learning.quality import build_quality_set, evaluate_quality
+from latentcgan.world.conditions import conditions
+from latentcgan.world.dataset import Dataset
+from latentcgan.world.regions import region_boxes
+from latentcgan.world.scene import Scene
+
+VARIANTS = ("full", "no_map", "no_col")
+#: Start/goal postures keep this distance to the shelf and the floor (paper: 5 cm).
+ENDPOINT_CLEARANCE = 0.05
+#: A free posture counts as "near a region" when its flange is within this of a region box (m).
+REGION_NEAR = 0.05
+
+
+def variant_params(params: TrainParams, variant: str) -> TrainParams:
+    """The params a variant trains with: ``no_map`` sets lambda_map = 0, ``no_col`` drops every
+    use of the collision labels beyond choosing free postures (lambda_col = 0 and the extension's
+    classifier penalty off); both run ``ablation_steps`` steps when set."""
+    if variant not in VARIANTS:
+        raise InputError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
+    if variant == "full":
+        return params
+    steps = params.ablation_steps or params.steps
+    if variant == "no_map":
+        return dataclasses.replace(params, steps=steps, lambda_map=0.0, lambda_map_final=None)
+    return dataclasses.replace(
+        params, steps=steps, lambda_col=0.0, lambda_col_shelf=0.0, lambda_line=0.0
+    )
+
+
+# --------------------------------------------------------------------------------------- data
+@dataclass
+class TrainingData:
+    """The dataset as tensors, with per-condition index pools (padded, with counts)."""
+
+    x: torch.Tensor  # (N, 6) scaled postures
+    depth: torch.Tensor  # (C, 1, 60, 80) training condition images
+    clearance: torch.Tensor  # (N, C) robot-shelf distance
+    shelf: torch.Tensor  # (N, C) bool shelf collision
+    free: tuple[torch.Tensor, torch.Tensor]  # (C, F) indices, (C,) counts
+    colliding: tuple[torch.Tensor, torch.Tensor]
+    near_region: tuple[torch.Tensor, torch.Tensor]  # free, flange within REGION_NEAR of a box
+    endpoints: tuple[torch.Tensor, torch.Tensor]  # free, flange in a box, >= 5 cm clearance
+    fingerprint: str
+
+
+def _pools(mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    """(N, C) bool -> padded (C, max count) index table and (C,) counts (min 1, pad index 0)."""
+    counts = mask.sum(axis=0)
+    table = np.zeros((mask.shape[1], max(1, int(counts.max()))), dtype=np.int64)
+    for c in range(mask.shape[1]):
+        idx = np.flatnonzero(mask[:, c])
+        table[c, : len(idx)] = idx
+    return torch.from_numpy(table), torch.from_numpy(np.maximum(counts, 1).astype(np.int64))
+
+
+def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=-1)
+
+
+def prepare_data(dataset: Dataset, depth_table: np.ndarray) -> TrainingData:
+    """Tensors and index pools from the dataset and the (495, 60, 80) depth table."""
+    grid = {g.index: g for g in conditions("train")}
+    missing = [int(i) for i in dataset.condition_index if int(i) not in grid]
+    if missing:
+        raise InputError(f"dataset: condition indices {missing[:5]} are not training conditions")
+    depth = torch.from_numpy(np.asarray(depth_table, np.float32)[dataset.condition_index])[:, None]
+    free = ~dataset.collision  # (N, C)
+    scene = Scene()
+    flange = scene.flange_position(dataset.joints)  # (N, 3); FK does not depend on the shelf
+    near = np.zeros_like(free)
+    inside = np.zeros_like(free)
+    for col, ci in enumerate(dataset.condition_index):
+        cond = grid[int(ci)].condition
+        q = flange - np.array([cond.x, cond.y, 0.0])
+        dist = np.min([_box_distance(q, lo, hi) for lo, hi in region_boxes(cond).values()], 0)
+        near[:, col] = dist <= REGION_NEAR
+        inside[:, col] = dist == 0.0
+    clear = (dataset.clearance >= ENDPOINT_CLEARANCE) & (
+        dataset.env_clearance[:, None] >= ENDPOINT_CLEARANCE
+    )
+    h = hashlib.sha256()
+    for arr in (dataset.joints_scaled, dataset.clearance, dataset.shelf_collision, depth.numpy()):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    return TrainingData(
+        x=torch.from_numpy(np.asarray(dataset.joints_scaled, np.float32)),
+        depth=depth,
+        clearance=torch.from_numpy(np.asarray(dataset.clearance, np.float32)),
+        shelf=torch.from_numpy(np.asarray(dataset.shelf_collision)),
+        free=_pools(free),
+        colliding=_pools(~free),
+        near_region=_pools(free & near),
+        endpoints=_pools(free & inside & clear),
+        fingerprint=h.hexdigest()[:16],
+    )
+
+
+def _draw(pool: tuple[torch.Tensor, torch.Tensor], cond: torch.Tensor, gen) -> torch.Tensor:
+    table, counts = pool
+    pick = (torch.rand(len(cond), generator=gen) * counts[cond]).long()
+    return table[cond, pick]
+
+
+@dataclass
+class Batch:
+    depth: torch.Tensor  # (K, 1, 60, 80)
+    cond: torch.Tensor  # (K,) column of the training condition
+    index: torch.Tensor  # (B,) into K, for free/colliding/z alike
+    x_free: torch.Tensor  # (B, 6)
+    clearance_free: torch.Tensor  # (B,)
+    x_col: torch.Tensor  # (B, 6)
+    shelf_col: torch.Tensor  # (B,) bool
+    z: torch.Tensor  # (B, 6) uniform codes (the first n_line replaced by line points later)
+    line_a: torch.Tensor  # (L, 6) scaled endpoint postures of the line points
+    line_b: torch.Tensor
+    line_t: torch.Tensor  # (L, 1)
+
+
+def sample_batch(
+    data: TrainingData, params: TrainParams, gen: torch.Generator, device: str = "cpu"
+) -> Batch:
+    """One batch (see :class:`Batch`), drawn on the CPU with ``gen`` only (reproducible,
+    resumable), then moved to ``device``."""
+    n_cond = data.depth.shape[0]
+    k = min(params.conditions_per_batch, n_cond)
+    b = params.batch_size
+    cond = torch.randperm(n_cond, generator=gen)[:k]
+    index = torch.arange(b) % k
+    c_of = cond[index]
+    i_free = _draw(data.free, c_of, gen)
+    n_region = round(b * params.region_fraction)
+    if n_region:
+        i_free[:n_region] = _draw(data.near_region, c_of[:n_region], gen)
+    i_col = _draw(data.colliding, c_of, gen)
+    z = torch.rand(b, 6, generator=gen)
+    n_line = round(b * params.line_fraction)
+    a = _draw(data.endpoints, c_of[:n_line], gen)
+    bb = _draw(data.endpoints, c_of[:n_line], gen)
+    t = torch.rand(n_line, 1, generator=gen)
+    shelf_col = data.shelf[i_col, c_of]
+    batch = Batch(
+        depth=data.depth[cond],
+        cond=cond,
+        index=index,
+        x_free=data.x[i_free],
+        clearance_free=data.clearance[i_free, c_of],
+        x_col=data.x[i_col],
+        shelf_col=shelf_col,
+        z=z,
+        line_a=data.x[a],
+        line_b=data.x[bb],
+        line_t=t,
+    )
+    if str(device) == "cpu":
+        return batch
+    return Batch(**{f.name: getattr(batch, f.name).to(device) for f in dataclasses.fields(batch)})
+
+
+# --------------------------------------------------------------------------------------- state
+@dataclass
+class TrainState:
+    """Everything a resumed run needs: networks, optimisers, batch RNG, step."""
+
+    generator: torch.nn.Module
+    encoder: torch.nn.Module
+    discriminator: torch.nn.Module
+    classifier: torch.nn.Module | None
+    opt_ge: torch.optim.Optimizer
+    opt_d: torch.optim.Optimizer
+    opt_c: torch.optim.Optimizer | None
+    rng: torch.Generator
+    step: int = 0
+
+    def modules(self) -> dict[str, torch.nn.Module]:
+        mods = {
+            "generator": self.generator,
+            "encoder": self.encoder,
+            "discriminator": self.discriminator,
+        }
+        if self.classifier is not None:
+            mods["classifier"] = self.classifier
+        return mods
+
+    def optimisers(self) -> dict[str, torch.optim.Optimizer]:
+        opts = {"opt_ge": self.opt_ge, "opt_d": self.opt_d}
+        if self.opt_c is not None:
+            opts["opt_c"] = self.opt_c
+        return opts
+
+    def state_dict(self) -> dict:
+        return {
+            "step": self.step,
+            "rng": self.rng.get_state(),
+            **{k: m.state_dict() for k, m in self.modules().items()},
+            **{k: o.state_dict() for k, o in self.optimisers().items()},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.step = int(state["step"])
+        self.rng.set_state(state["rng"])
+        for k, m in self.modules().items():
+            m.load_state_dict(state[k])
+        for k, o in self.optimisers().items():
+            o.load_state_dict(state[k])
+
+
+def init_state(
+    model_params: ModelParams, params: TrainParams, depth: torch.Tensor | None = None
+) -> TrainState:
+    """Fresh networks and optimisers from ``params.seed`` (``depth``: the training images, for
+    ``model.standardize_depth``)."""
+    g, e, d = build_networks(model_params, params.seed)
+    classifier = None
+    if params.lambda_line > 0:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(params.seed + 1)
+            classifier = Discriminator(model_params)
+    if model_params.standardize_depth and depth is not None:
+        for net in (g, e, d, classifier):
+            if net is not None:
+                net.features.set_depth_statistics(depth)
+    betas = tuple(params.betas)
+    opt_ge = torch.optim.Adam([*g.parameters(), *e.parameters()], lr=params.lr, betas=betas)
+    opt_d = torch.optim.Adam(d.parameters(), lr=params.lr, betas=betas)
+    opt_c = None
+    if classifier is not None:
+        opt_c = torch.optim.Adam(classifier.parameters(), lr=params.lr, betas=(0.9, 0.999))
+    rng = torch.Generator().manual_seed(params.seed)
+    return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng)
+
+
+def learning_rate(params: TrainParams, step: int) -> float:
+    """lr at ``step`` (a pure function of the step, so nothing to restore on resume)."""
+    if params.lr_schedule == "constant":
+        return params.lr
+    frac = min(1.0, step / max(1, params.steps))
+    lo = params.lr * params.lr_final_fraction
+    return lo + 0.5 * (params.lr - lo) * (1.0 + math.cos(math.pi * frac))
+
+
+def lambda_map_at(params: TrainParams, step: int) -> float:
+    """lambda_map at ``step``: constant, or cosine from lambda_map to lambda_map_final."""
+    if params.lambda_map_final is None:
+        return params.lambda_map
+    frac = min(1.0, step / max(1, params.steps))
+    lo, hi = params.lambda_map_final, params.lambda_map
+    return lo + 0.5 * (hi - lo) * (1.0 + math.cos(math.pi * frac))
+
+
+def warmup(params: TrainParams, step: int) -> float:
+    """Ramp factor of lambda_GAN and lambda_col (1 without a warm-up)."""
+    if params.col_warmup_steps <= 0:
+        return 1.0
+    return min(1.0, step / params.col_warmup_steps)
+
+
+def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str, float]:
+    """One D update, one G/E update (and a classifier update); returns the metrics."""
+    g, e, d, clf = state.generator, state.encoder, state.discriminator, state.classifier
+    idx = batch.index
+    ramp = warmup(params, state.step)
+    lr = learning_rate(params, state.step)
+    for opt in state.optimisers().values():
+        for group in opt.param_groups:
+            group["lr"] = lr
+    metrics: dict[str, float] = {"train/lr": lr}
+
+    # codes: uniform, the first L on latent lines between encoded endpoint postures
+    z = batch.z
+    n_line = len(batch.line_t)
+    gates_e = e.condition_features(batch.depth)
+    if n_line:
+        li = idx[:n_line]
+        with torch.no_grad():
+            za = e.forward_features(batch.line_a, gates_e, li).clamp(0, 1)
+            zb = e.forward_features(batch.line_b, gates_e, li).clamp(0, 1)
+        z = z.clone()
+        z[:n_line] = za + batch.line_t * (zb - za)
+
+    # ---- D step: -(lambda_GAN L_GAN + lambda_col L_col)
+    near_ok, col_weight = losses.switch_weights(
+        batch.clearance_free,
+        batch.shelf_col,
+        clearance_switch=params.clearance_switch,
+        lambda_col=params.lambda_col * ramp,
+        lambda_col_shelf=params.lambda_col_shelf * ramp,
+    )
+    for _ in range(params.d_steps):
+        with torch.no_grad():
+            fake = g(z, batch.depth, idx)
+        gates_d = d.condition_features(batch.depth)
+        use_col = params.lambda_col > 0 or params.lambda_col_shelf > 0
+        loss_d, m = losses.discriminator_loss(
+            d.forward_features(batch.x_free, gates_d, idx)[:, 0],
+            d.forward_features(fake, gates_d, idx)[:, 0],
+            d.forward_features(batch.x_col, gates_d, idx)[:, 0] if use_col else None,
+            col_weight if use_col else None,
+            lambda_gan=params.lambda_gan * max(ramp, 1e-3),
+        )
+        state.opt_d.zero_grad(set_to_none=True)
+        loss_d.backward()
+        state.opt_d.step()
+        metrics.update(m)
+
+    # ---- G/E step
+    gates_g = g.condition_features(batch.depth)
+    with torch.no_grad():
+        gates_d = d.condition_features(batch.depth)
+    fake = g.forward_features(z, gates_g, idx)  # (B, 6)
+    l_gan, m = losses.generator_gan_loss(
+        d.forward_features(fake, gates_d, idx)[:, 0], params.gan_loss
+    )
+    metrics.update(m)
+    z_free = e.forward_features(batch.x_free, gates_e, idx)
+    x_rec = g.forward_features(z_free, gates_g, idx)
+    z_rec = e.forward_features(fake, gates_e, idx)
+    l_rec, m = losses.reconstruction_loss(
+        batch.x_free, x_rec, z, z_rec, near_ok if params.switch_rec else None
+    )
+    metrics.update(m)
+    lam_map = lambda_map_at(params, state.step)
+    total = params.lambda_gan * ramp * l_gan + params.lambda_rec * l_rec
+    if lam_map > 0:
+        l_map, m = losses.map_loss(
+            batch.x_free, g.forward_features(batch.x_free, gates_g, idx), near_ok
+        )
+        metrics.update(m)
+        total = total + lam_map * l_map
+    if clf is not None and n_line and params.lambda_line > 0:
+        with torch.no_grad():
+            gates_c = clf.condition_features(batch.depth)
+        l_line, m = losses.line_collision_loss(
+            clf.forward_features(fake[:n_line], gates_c, idx[:n_line])[:, 0]
+        )
+        metrics.update(m)
+        total = total + params.lambda_line * l_line
+    state.opt_ge.zero_grad(set_to_none=True)
+    total.backward()
+    state.opt_ge.step()
+    metrics["loss/ge_total"] = float(total.detach())
+    metrics["train/lambda_map"] = lam_map
+    metrics["train/encoder_code_min_face_distance"] = float(
+        torch.minimum(z_free, 1 - z_free).detach().min(dim=1).values.median()
+    )
+
+    # ---- extension: the collision classifier on the labels
+    if clf is not None:
+        x = torch.cat([batch.x_free, batch.x_col])
+        y = torch.cat(
+            [
+                torch.zeros(len(batch.x_free), dtype=torch.bool, device=x.device),
+                torch.ones(len(batch.x_col), dtype=torch.bool, device=x.device),
+            ]
+        )
+        logit = clf(x, batch.depth, torch.cat([idx, idx]))[:, 0]
+        l_c, m = losses.classifier_loss(logit, y)
+        state.opt_c.zero_grad(set_to_none=True)
+        l_c.backward()
+        state.opt_c.step()
+        metrics.update(m)
+    state.step += 1
+    return metrics
+
+
+# --------------------------------------------------------------------------------------- loop
+def _fingerprint(model_params: ModelParams, params: TrainParams, variant: str, data_fp: str) -> str:
+    text = json.dumps([to_dict(model_params), to_dict(params), variant, data_fp], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _save_torch(path: Path, payload: dict) -> None:
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+
+
+def _truncate_dvclive(log_dir: Path, step: int) -> None:
+    """Drop DVCLive rows logged after ``step`` (the run died after its last checkpoint)."""
+    for tsv in (log_dir / "plots" / "metrics").rglob("*.tsv"):
+        lines = tsv.read_text().splitlines()
+        if not lines:
+            continue
+        head, rows = lines[0], lines[1:]
+        col = head.split("\t").index("step")
+        keep = [r for r in rows if int(r.split("\t")[col]) <= step]
+        tsv.write_text("\n".join([head, *keep]) + "\n")
+
+
+def as_latent_model(
+    state: TrainState, model_params: ModelParams, params: TrainParams, variant: str
+) -> LatentModel:
+    """The current networks as a :class:`LatentModel` (switches them to eval mode)."""
+    return LatentModel(
+        state.generator,
+        state.encoder,
+        state.discriminator,
+        model_params,
+        train_params={**to_dict(params), "variant": variant},
+        step=state.step,
+        variant=variant,
+    )
+
+
+def train(
+    model_params: ModelParams,
+    params: TrainParams,
+    variant: str,
+    dataset: Dataset,
+    depth_table: np.ndarray,
+    out_model: str | Path,
+    log_dir: str | Path | None,
+    checkpoint: str | Path,
+    *,
+    stop_after: int | None = None,
+) -> dict:
+    """Train one variant; write the model, DVCLive logs and resume checkpoints; return metrics.
+
+    ``stop_after`` ends the run after that many steps *of this call* as if it were killed right
+    after a checkpoint (tests of resume).
+    """
+    torch.set_num_threads(params.threads)
+    params = variant_params(params, variant)
+    device = resolve_device(params.device, "train.device")
+    data = prepare_data(dataset, depth_table)
+    # the device is not part of the fingerprint: a run may resume on another device
+    fp = _fingerprint(
+        model_params, dataclasses.replace(params, device="cpu"), variant, data.fingerprint
+    )
+    state = init_state(model_params, params, data.depth)
+    for mod in state.modules().values():
+        mod.to(device)  # in place: the optimisers keep their parameters
+    checkpoint = Path(checkpoint)
+    resumed_from = 0
+    if checkpoint.is_file():
+        saved = torch.load(checkpoint, map_location="cpu", weights_only=False)
+        if saved.get("fingerprint") == fp:
+            state.load_state_dict(saved["state"])  # Adam moves its state to the params' device
+            resumed_from = state.step
+        else:
+            checkpoint.unlink()  # other params or data: start afresh
+    live = None
+    if log_dir is not None:
+        from dvclive import Live
+
+        log_dir = Path(log_dir)
+        if resumed_from:
+            _truncate_dvclive(log_dir, resumed_from)
+        try:
+            live = Live(str(log_dir), resume=bool(resumed_from), dvcyaml=None, save_dvc_exp=False)
+        except Exception as exc:  # dvclive 3.49 fails in a git repo without commits (SCMError)
+            print(f"warning: no DVCLive curves ({type(exc).__name__}: {exc}); commit to git first")
+            live = None
+    if live is not None:
+        if not resumed_from:
+            live.log_params({"variant": variant, **to_dict(params), "model": to_dict(model_params)})
+
+    test = conditions("test")
+    val_items = [
+        test[i] for i in np.linspace(0, len(test) - 1, params.validation_conditions).astype(int)
+    ]
+    scene = Scene(val_items[0].condition)
+    val_set = build_quality_set(
+        val_items,
+        depth_table[[g.index for g in val_items]],
+        params.validation_samples,
+        1,
+        seed=1,
+        scene=scene,
+    )
+    start = time.perf_counter()
+    bar = tqdm(
+        total=params.steps, initial=state.step, desc=f"train {variant}", unit="step", smoothing=0.05
+    )
+    acc: dict[str, list[float]] = {}
+    last_val: dict[str, float] = {}
+    stop_at = None if stop_after is None else state.step + stop_after
+    log_every = max(1, min(50, params.validate_every))
+    for mod in state.modules().values():
+        mod.train()
+    while state.step < params.steps:
+        batch = sample_batch(data, params, state.rng, device)
+        m = train_step(state, batch, params)
+        for k, v in m.items():
+            acc.setdefault(k, []).append(v)
+        step = state.step
+        if step % log_every == 0 or step == params.steps:
+            means = {k: float(np.mean(v)) for k, v in acc.items()}
+            acc.clear()
+            bar.set_postfix(
+                {
+                    k.split("/")[-1]: f"{means[k]:.3g}"
+                    for k in ("loss/d_total", "loss/gan_g", "loss/rec", "loss/map")
+                    if k in means
+                }
+            )
+            if live is not None:
+                live.step = step
+                for k, v in means.items():
+                    live.log_metric(k, v)
+        if step % params.validate_every == 0 or step == params.steps:
+            last_val = evaluate_quality(
+                as_latent_model(state, model_params, params, variant), val_set, scene
+            )
+            for mod in state.modules().values():
+                mod.train()
+            if live is not None:
+                live.step = step
+                for k, v in last_val.items():
+                    if k != "conditions":
+                        live.log_metric(f"eval/{k}", v)
+                live.make_summary()
+        if step % params.checkpoint_every == 0 and step < params.steps:
+            _save_torch(checkpoint, {"fingerprint": fp, "state": state.state_dict()})
+        bar.update(1)
+        if stop_at is not None and step >= stop_at and step < params.steps:
+            _save_torch(checkpoint, {"fingerprint": fp, "state": state.state_dict()})
+            bar.close()
+            return {"interrupted_at": step}
+    bar.close()
+    elapsed = time.perf_counter() - start
+    model = as_latent_model(state, model_params, params, variant)
+    save_model(out_model, model, extra={"rng": state.rng.get_state(), "fingerprint": fp})
+    metrics = {
+        "variant": variant,
+        "steps": params.steps,
+        "resumed_from": resumed_from,
+        "seconds": elapsed,
+        "steps_per_second": (params.steps - resumed_from) / elapsed if elapsed > 0 else None,
+        "validation": last_val,
+    }
+    n_q = min(params.quality_conditions, len(test))
+    if n_q:
+        items = test[:n_q]
+        qset = build_quality_set(
+            items, depth_table[[g.index for g in items]], 256, 2, seed=2, scene=scene
+        )
+        metrics["quality_test"] = evaluate_quality(model, qset, scene)
+    if live is not None:
+        live.end()
+    checkpoint.unlink(missing_ok=True)
+    return metrics

@@ -1,0 +1,284 @@
+"""Time parameterisation (SPEC §5): a collision-free joint path -> a verified 500 Hz trajectory.
+
+TOPP-RA (``toppra``) finds the time-optimal timing of a curve through the path's knots (the path
+densified to ``knot_step``) under the UR5e's joint speed and acceleration limits: a cubic spline
+(C2) first, a shape-preserving cubic (PCHIP, C1) when the spline fails the checks. Two things can
+go wrong between the planner's checked polyline and what a controller would execute, and both
+are checked on the *samples*:
+
+- TOPP-RA enforces the limits only at its grid points; between them the spline's curvature
+  changes, so a sample may exceed a limit slightly. The limits handed to TOPP-RA are then
+  tightened by the measured excess and the timing recomputed.
+- The curve leaves the polyline between knots: the spline rings at corners and may leave the
+  joint ranges where a generated path touches them; PCHIP stays inside the box spanned by two
+  neighbouring knots (no overshoot) but costs ~25 % more time. The sampled trajectory is
+  re-checked densely for collisions and ranges; on a failure the spline is replaced by PCHIP,
+  and a PCHIP curve that still collides gets denser knots (halving the spacing pulls it onto
+  the polyline) and is re-timed.
+
+A trajectory that still fails after ``max_refinements`` attempts raises :class:`TrajectoryError`;
+:func:`verify` is what exporters call before writing a file.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from latentcgan.config import TrajectoryParams
+from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene, validate_postures
+
+# toppra logs every solver step at INFO/DEBUG; its failures surface as return values here.
+logging.getLogger("toppra").setLevel(logging.WARNING)
+
+
+class TrajectoryError(RuntimeError):
+    """No verified trajectory exists for a path (infeasible, or the curve cannot be made free).
+
+    ``samples`` holds the last timed curve's positions (T, 6) when it failed by colliding: the
+    path itself passes within the dense check's resolution of an obstacle, and a caller may
+    repair that stretch (CAG) and time the result again.
+    """
+
+    def __init__(self, message: str, samples: np.ndarray | None = None):
+        super().__init__(message)
+        self.samples = samples
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Joint positions, velocities and accelerations sampled at ``sample_rate_hz`` from t = 0."""
+
+    time: np.ndarray  # (T,) seconds, exactly k / sample_rate_hz
+    position: np.ndarray  # (T, 6) radians
+    velocity: np.ndarray  # (T, 6) rad/s
+    acceleration: np.ndarray  # (T, 6) rad/s^2
+    knots: np.ndarray  # (K, 6) the curve's knots: the path, deduplicated and densified
+    velocity_limit: np.ndarray  # (6,) rad/s
+    acceleration_limit: np.ndarray  # (6,) rad/s^2
+    sample_rate_hz: float
+    refinements: int  # re-timings/densifications needed before the samples passed
+    curve: str = "spline"  # "spline" (cubic, C2) or "pchip" (shape-preserving, C1)
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1])
+
+    @property
+    def peak_velocity_fraction(self) -> float:
+        """max_t,j |q̇_j(t)| / limit_j over the samples."""
+        return float(np.max(np.abs(self.velocity) / self.velocity_limit))
+
+    @property
+    def peak_acceleration_fraction(self) -> float:
+        """max_t,j |q̈_j(t)| / limit_j over the samples."""
+        return float(np.max(np.abs(self.acceleration) / self.acceleration_limit))
+
+
+def limits(params: TrajectoryParams) -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint velocity and acceleration limits (6,), (6,) from the params."""
+    return np.full(6, params.velocity_limit), np.full(6, params.acceleration_limit)
+
+
+def deduplicate(path: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """Drop waypoints that repeat the previous one (TOPP-RA needs a strictly increasing s).
+
+    The exact last waypoint (the goal) is always kept.
+    """
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    kept = [path[0]]
+    for q in path[1:]:
+        if np.abs(q - kept[-1]).max() > eps:
+            kept.append(q)
+    if len(kept) > 1:
+        kept[-1] = path[-1]
+    return np.array(kept)
+
+
+def densify(path: np.ndarray, max_step: float) -> np.ndarray:
+    """Subdivide each segment so that no joint moves more than ``max_step`` rad between knots."""
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        n = max(1, int(np.ceil(np.abs(b - a).max() / max_step)))
+        t = np.arange(1, n + 1)[:, None] / n
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+class _PchipPath:
+    """Shape-preserving piecewise cubic (PCHIP) through the knots, per joint, for TOPP-RA.
+
+    Between two knots every joint stays between its two knot values: the curve never overshoots
+    (a not-a-knot cubic spline rings at corners and left the joint ranges where a generated path
+    touched them), so it stays inside the box spanned by neighbouring knots. C1; its second
+    derivative jumps at knots, which the sample check and limit tightening absorb.
+    """
+
+    def __init__(self, s: np.ndarray, knots: np.ndarray):
+        from scipy.interpolate import PchipInterpolator
+
+        self._s = s
+        self._knots = knots
+        f = PchipInterpolator(s, knots, axis=0)
+        self._f = (f, f.derivative(1), f.derivative(2))
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        return self._f[order](path_positions)
+
+    @property
+    def dof(self) -> int:
+        return self._knots.shape[1]
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self._s[0], self._s[-1]])
+
+    @property
+    def waypoints(self):
+        return self._s, self._knots
+
+    def eval(self, ss):
+        return self(ss, 0)
+
+    def evald(self, ss):
+        return self(ss, 1)
+
+    def evaldd(self, ss):
+        return self(ss, 2)
+
+
+def _toppra(
+    knots: np.ndarray, vlim: np.ndarray, alim: np.ndarray, rate: float, curve: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Time-optimal timing of the ``curve`` (``spline`` or ``pchip``) through ``knots``, sampled
+    on the 1/rate grid.
+
+    TOPP-RA's duration is stretched to the next multiple of 1/rate (a factor alpha >= 1, which
+    only lowers speeds and accelerations) so that the last sample is exactly the goal.
+    """
+    import toppra
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(knots, axis=0), axis=1))])
+    path = toppra.SplineInterpolator(s, knots) if curve == "spline" else _PchipPath(s, knots)
+    cons = [
+        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
+        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
+    ]
+    # grid points: toppra's proposal refines where the spline bends; at least 2 per knot
+    try:
+        gridpoints = toppra.interpolator.propose_gridpoints(
+            path, max_err_threshold=1e-4, max_seg_length=0.05, min_nb_points=2 * len(knots)
+        )
+    except ValueError:  # no convergence within toppra's 100 passes: a fine uniform grid
+        gridpoints = np.linspace(s[0], s[-1], max(100, 8 * len(knots)))
+    instance = algo.TOPPRA(cons, path, gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
+    timed = instance.compute_trajectory(0.0, 0.0)
+    if timed is None:
+        return None
+    steps = max(1, int(np.ceil(timed.duration * rate - 1e-9)))
+    alpha = steps / (rate * timed.duration)
+    t = np.arange(steps + 1) / rate
+    tau = np.minimum(t / alpha, timed.duration)
+    q = timed(tau, 0)
+    qd = timed(tau, 1) / alpha
+    qdd = timed(tau, 2) / alpha**2
+    return t, q, qd, qdd
+
+
+def verify(
+    scene: Scene, traj: Trajectory, start: np.ndarray, goal: np.ndarray, params
+) -> list[str]:
+    """Problems of a sampled trajectory (empty when it may be exported).
+
+    Checks the samples: speeds and accelerations within the limits times
+    ``1 + params.limit_tolerance``, positions within the joint ranges, start and goal exact with
+    zero velocity, a uniform time grid, and no collision on the sampled polyline checked every
+    ``params.collision_step`` rad (``Scene.path_first_collision``).
+    """
+    problems = []
+    tol = 1.0 + params.limit_tolerance
+    dt = np.diff(traj.time)
+    if len(dt) and np.abs(dt - 1.0 / traj.sample_rate_hz).max() > 1e-9:
+        problems.append("samples are not on a uniform time grid")
+    if not np.all(np.isfinite(traj.position)):
+        problems.append("non-finite sample")
+        return problems
+    v = np.abs(traj.velocity).max(axis=0) / traj.velocity_limit
+    a = np.abs(traj.acceleration).max(axis=0) / traj.acceleration_limit
+    if v.max() > tol:
+        problems.append(f"joint {int(v.argmax()) + 1} speed at {v.max():.4f} x the limit")
+    if a.max() > tol:
+        problems.append(f"joint {int(a.argmax()) + 1} acceleration at {a.max():.4f} x the limit")
+    if (traj.position < JOINT_LOWER - 1e-9).any() or (traj.position > JOINT_UPPER + 1e-9).any():
+        problems.append("a sample leaves the joint ranges")
+    if not np.array_equal(traj.position[0], start) or not np.array_equal(traj.position[-1], goal):
+        problems.append("first/last sample differ from start/goal")
+    if np.abs(traj.velocity[[0, -1]]).max() > 1e-9:
+        problems.append("non-zero velocity at start or goal")
+    k = scene.path_first_collision(traj.position, params.collision_step)
+    if k is not None:
+        problems.append(f"collision near t = {traj.time[k]:.3f} s")
+    return problems
+
+
+def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) -> Trajectory:
+    """TOPP-RA timing of a joint path (T, 6) radians, verified on its 500 Hz samples.
+
+    The path must be collision-free as a polyline (checked densely first). Raises
+    :class:`TrajectoryError` when no timing passes :func:`verify` within ``max_refinements``.
+    """
+    path = deduplicate(validate_postures(path, "path"))
+    start, goal = path[0].copy(), path[-1].copy()
+    vlim, alim = limits(params)
+    rate = params.sample_rate_hz
+    k = scene.path_first_collision(path, params.collision_step)
+    if k is not None:
+        raise TrajectoryError(f"the joint path collides between waypoints {k} and {k + 1}")
+    if len(path) == 1:  # start == goal: a single sample
+        z = np.zeros((1, 6))
+        return Trajectory(np.zeros(1), path, z, z.copy(), path, vlim, alim, rate, 0)
+
+    knot_step = params.knot_step
+    knots = densify(path, knot_step)
+    scale_v, scale_a = 1.0, 1.0
+    curve = "spline"
+    problems: list[str] = []
+    for attempt in range(params.max_refinements + 1):
+        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve)
+        if timed is None:
+            raise TrajectoryError("TOPP-RA found no feasible timing for the path")
+        t, q, qd, qdd = timed
+        # the spline interpolates its end knots to rounding error; make them exact
+        for end, value in ((0, start), (-1, goal)):
+            if np.abs(q[end] - value).max() > 1e-7:
+                raise TrajectoryError("the spline does not end at the path's start/goal")
+            q[end] = value
+            qd[end] = 0.0
+        traj = Trajectory(t, q, qd, qdd, knots, vlim, alim, rate, attempt, curve)
+        problems = verify(scene, traj, start, goal, params)
+        if not problems:
+            return traj
+        # tighten the limits by the measured excess (limits hold only at TOPP-RA's grid points)
+        v_ratio = np.max(np.abs(qd) / vlim)
+        a_ratio = np.max(np.abs(qdd) / alim)
+        tol = 1.0 + params.limit_tolerance
+        if v_ratio > tol:
+            scale_v *= 0.999 / v_ratio
+        if a_ratio > tol:
+            scale_a *= 0.999 / a_ratio
+        if any(p.startswith(("collision", "a sample leaves")) for p in problems):
+            if curve == "spline":
+                # the C2 spline rings at corners; PCHIP stays between neighbouring knots
+                curve, scale_v, scale_a = "pchip", 1.0, 1.0
+            else:
+                knot_step /= 2.0  # pull the curve onto the (free) polyline
+                knots = densify(path, knot_step)
+    collided = any(p.startswith("collision") for p in problems)
+    raise TrajectoryError(
+        f"no verified trajectory after {params.max_refinements} refinements: {'; '.join(problems)}",
+        samples=traj.position if collided else None,
+    )

@@ -1,0 +1,386 @@
+"""Sampling-based planning with OMPL: the RRT / RRT-Connect baselines and CAG (SPEC §4).
+
+:func:`plan_ompl` plans in joint space with the scene's own collision checker
+(:meth:`Scene.collides`) over the joint ranges of SPEC §1. Motions between states are checked by
+our own OMPL motion validator with the rule of :meth:`Scene.path_is_free`: postures
+a + (k/n)(b - a), k = 1..n, n = ceil(max_i |b_i - a_i| / resolution), so no joint moves more
+than ``resolution`` (0.01 rad) between checked postures. The same samples as the dense check of
+every path here, so an OMPL path (and every shortcut OMPL takes) is collision-free by exactly
+our definition. (OMPL's default validator steps 1 % of the space's extent in L2, 0.136 rad here,
+enough for a forearm to sweep ~10 cm between checks, through a 2 cm shelf panel; at an L2 step
+of 0.01 rad its samples still fell between ours and 2 of 144 RRT paths failed our re-check.)
+
+:func:`cag_repair` is the paper's collision avoidance guarantee: check a generated path
+densely, replace each colliding stretch, between the free postures before and after it, by an
+RRT-Connect path, shortcut, and verify the joined path densely.
+"""
+
+from __future__ import annotations
+
+import builtins
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from latentcgan.errors import InputError
+from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene, validate_postures
+
+PLANNERS = ("rrtconnect", "rrt")
+#: Largest joint step (rad) between postures checked along a motion (= the dense path check).
+DEFAULT_RESOLUTION = 0.01
+#: Postures per collision call along a motion (coarse samples first, then the rest: an early
+#: exit finds most collisions after one call).
+_CHUNK = 16
+_JOINTS = (0, 1, 2, 3, 4, 5)  # loop indices (``range`` is a parameter name below)
+
+
+@dataclass(frozen=True)
+class OmplResult:
+    """Outcome of one OMPL query."""
+
+    path: np.ndarray | None
+    """(T, 6) joint path in radians from start to goal, or None when no exact solution."""
+    time_s: float
+    """Wall time of setup + solve + simplification (what a caller waits for), seconds."""
+    solve_s: float
+    """Wall time of OMPL's ``solve`` alone (no setup, no simplification), seconds."""
+    checks: int
+    """Validity checks (single postures) the planner asked for, simplification included."""
+    planner: str
+    """``rrtconnect`` or ``rrt``."""
+    status: str
+    """OMPL's planner status text (``Exact solution``, ``Timeout``, ...) or our own reason."""
+
+    @property
+    def solved(self) -> bool:
+        return self.path is not None
+
+
+def _ompl():
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    if ou.getLogLevel() in (ou.LogLevel.LOG_DEBUG, ou.LogLevel.LOG_INFO):
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)  # one INFO line per solve would drown the logs
+    return ob, og, ou
+
+
+def _seed(ou, seed: int) -> None:
+    """Reseed OMPL's seed generator (planners and samplers made after this are repeatable).
+
+    OMPL logs an error when the seed changes after its first use, yet it does reseed: the same
+    seed gives the same tree (probed: identical validity-check counts), so the message is muted.
+    """
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL treats 0 as "no seed"
+    finally:
+        ou.setLogLevel(level)
+
+
+class _Checker:
+    """Counted state and motion checks for OMPL with the scene's collision checker."""
+
+    def __init__(self, scene: Scene, resolution: float):
+        self.scene = scene
+        self.resolution = resolution
+        self.checks = 0
+        self._q = np.empty(6)
+
+    def valid(self, state) -> bool:
+        self.checks += 1
+        q = self._q
+        for i in _JOINTS:
+            q[i] = state[i]
+        return not self.scene.collides(q)[0]
+
+    def motion_free(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """True when every posture a + (k/n)(b - a), k = 1..n, is free (a itself assumed free)."""
+        delta = b - a
+        n = max(1, int(np.ceil(np.abs(delta).max() / self.resolution)))
+        t = np.arange(1, n + 1) / n
+        coarse = np.zeros(n, dtype=bool)
+        coarse[_CHUNK - 1 :: _CHUNK] = True
+        order = np.concatenate([t[coarse], t[~coarse]])
+        for c in builtins.range(0, n, _CHUNK):
+            postures = a + order[c : c + _CHUNK, None] * delta
+            self.checks += len(postures)
+            if self.scene.collides(postures).any():
+                return False
+        return True
+
+    def space_information(self, ob, setup=None, lower=JOINT_LOWER, upper=JOINT_UPPER):
+        """(space, info, validator) with our validity checker and motion validator installed.
+
+        The validator object is returned so the caller keeps it alive while OMPL uses it.
+        """
+        space = ob.RealVectorStateSpace(6)
+        bounds = ob.RealVectorBounds(6)
+        for i in _JOINTS:
+            bounds.setLow(i, float(lower[i]))
+            bounds.setHigh(i, float(upper[i]))
+        space.setBounds(bounds)
+        if setup is not None:
+            space, info = setup(space)
+        else:
+            info = ob.SpaceInformation(space)
+        info.setStateValidityChecker(self.valid)
+        checker = self
+
+        class DenseMotionValidator(ob.MotionValidator):
+            def checkMotion(self, s1, s2, *last_valid):
+                if last_valid:  # the (s1, s2, lastValid) overload: not used by RRT/RRT-Connect
+                    raise NotImplementedError("DenseMotionValidator: lastValid overload")
+                a = np.array([s1[i] for i in _JOINTS])
+                b = np.array([s2[i] for i in _JOINTS])
+                return checker.motion_free(a, b)
+
+        validator = DenseMotionValidator(info)
+        info.setMotionValidator(validator)
+        return space, info, validator
+
+
+def plan_ompl(
+    scene: Scene,
+    start: np.ndarray,
+    goal: np.ndarray,
+    planner: str = "rrtconnect",
+    timeout_s: float = 60.0,
+    seed: int = 0,
+    range: float | None = None,  # noqa: A002 - OMPL's name for the maximum edge length
+    resolution: float = DEFAULT_RESOLUTION,
+    simplify: bool = True,
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+) -> OmplResult:
+    """Plan from ``start`` to ``goal`` (radians, (6,)) with OMPL in the scene's current condition.
+
+    ``planner``: ``rrtconnect`` or ``rrt`` with OMPL's default parameters except ``range``
+    (None: OMPL's default, 0.2 x the space's extent = 2.72 rad here) and the motion check
+    (``resolution``: largest joint step in radians between checked postures, module docstring).
+    ``simplify`` runs OMPL's default path simplification (MoveIt's default), inside the clock.
+    ``lower``/``upper`` narrow the sampled joint box (CAG uses the full ranges). Seeded: the same
+    seed gives the same path. An unsolved query (timeout, invalid start/goal) returns
+    ``path=None`` with the reason in ``status``.
+    """
+    if planner not in PLANNERS:
+        raise InputError(f"planner {planner!r}: expected one of {', '.join(PLANNERS)}")
+    if not (np.isfinite(timeout_s) and timeout_s > 0):
+        raise InputError(f"timeout_s={timeout_s!r}: expected a positive number of seconds")
+    if not resolution > 0:
+        raise InputError(f"resolution={resolution!r}: expected a positive step in radians")
+    start = validate_postures(start, "start")[0]
+    goal = validate_postures(goal, "goal")[0]
+    ob, og, ou = _ompl()
+    lower = JOINT_LOWER if lower is None else np.asarray(lower, dtype=float)
+    upper = JOINT_UPPER if upper is None else np.asarray(upper, dtype=float)
+
+    t0 = time.perf_counter()
+    checker = _Checker(scene, resolution)
+    collides = scene.collides
+    if collides(start)[0] or collides(goal)[0]:
+        which = "start" if collides(start)[0] else "goal"
+        elapsed = time.perf_counter() - t0
+        return OmplResult(None, elapsed, 0.0, 2, planner, f"{which} collides")
+
+    _seed(ou, seed)
+    holder = {}
+
+    def make_setup(space):
+        holder["setup"] = og.SimpleSetup(space)
+        return space, holder["setup"].getSpaceInformation()
+
+    space, info, _validator = checker.space_information(ob, make_setup, lower, upper)
+    setup = holder["setup"]
+    s, g = space.allocState(), space.allocState()
+    for i in _JOINTS:
+        s[i] = float(start[i])
+        g[i] = float(goal[i])
+    setup.setStartAndGoalStates(s, g)
+    algo = og.RRTConnect(info) if planner == "rrtconnect" else og.RRT(info)
+    if range is not None:
+        algo.setRange(float(range))
+    setup.setPlanner(algo)
+    t_solve = time.perf_counter()
+    status = setup.solve(float(timeout_s))
+    solve_s = time.perf_counter() - t_solve
+    path = None
+    if setup.haveExactSolutionPath():
+        if simplify:
+            setup.simplifySolution()
+        solution = setup.getSolutionPath()
+        path = np.array(
+            [
+                [solution.getState(k)[i] for i in _JOINTS]
+                for k in builtins.range(solution.getStateCount())
+            ]
+        )
+        path[0], path[-1] = start, goal  # exact ends (OMPL copies them; guard against drift)
+    elapsed = time.perf_counter() - t0
+    return OmplResult(path, elapsed, solve_s, checker.checks, planner, str(status))
+
+
+# ----------------------------------------------------------------------------------- CAG
+def segment_collisions(
+    scene: Scene, path: np.ndarray, max_step: float = 0.01
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Dense check of every segment of a joint path (T, 6) in one pass.
+
+    Returns ``(waypoint_collides (T,), segment_collides (T-1,), checks)``: segment k collides when
+    any posture on [path[k], path[k+1]] does, sampled so that no joint moves more than
+    ``max_step`` rad between checked postures (the rule of :meth:`Scene.path_is_free`).
+    """
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    delta = np.diff(path, axis=0)  # (T-1, 6)
+    steps = np.maximum(1, np.ceil(np.abs(delta).max(axis=1) / max_step).astype(int))
+    seg = np.repeat(np.arange(len(delta)), steps)  # segment of each interpolated posture
+    offset = np.concatenate([[0], np.cumsum(steps)[:-1]])
+    frac = (np.arange(len(seg)) - np.repeat(offset, steps) + 1) / np.repeat(steps, steps)
+    inner = path[seg] + frac[:, None] * delta[seg]  # (N, 6), t in (0, 1], ends at path[k+1]
+    hit = scene.collides(np.concatenate([path[:1], inner]))
+    waypoint = np.empty(len(path), dtype=bool)
+    waypoint[0] = hit[0]
+    ends = np.cumsum(steps)  # index in ``inner`` + 1 of each segment's end posture
+    waypoint[1:] = hit[ends]
+    segment = np.zeros(len(delta), dtype=bool)
+    np.logical_or.at(segment, seg, hit[1:])
+    segment |= waypoint[:-1]
+    return waypoint, segment, len(hit)
+
+
+def colliding_stretches(segment_collides: np.ndarray) -> list[tuple[int, int]]:
+    """Waypoint index pairs (a, b) around each run of colliding segments: a is the start of the
+    run's first segment, b the end of its last (both free postures unless a run reaches an end)."""
+    bad = np.asarray(segment_collides, dtype=bool)
+    stretches = []
+    k = 0
+    while k < len(bad):
+        if bad[k]:
+            a = k
+            while k < len(bad) and bad[k]:
+                k += 1
+            stretches.append((a, k))
+        else:
+            k += 1
+    return stretches
+
+
+@dataclass(frozen=True)
+class CagResult:
+    """Outcome of the collision avoidance guarantee on one generated path."""
+
+    path: np.ndarray | None
+    """(T', 6) densely collision-free path from start to goal, or None when the repair failed."""
+    needed: bool
+    """True when the input path collided (a repair was attempted)."""
+    stretches: int
+    """Colliding stretches found (each replaced by an RRT-Connect path)."""
+    time_s: float
+    """Wall time: dense check + RRT-Connect per stretch + shortcut + dense verification."""
+    checks: int
+    """Single-posture collision checks, all steps together."""
+    status: str
+    """``free`` (no repair needed), ``repaired``, or why it failed."""
+
+    @property
+    def solved(self) -> bool:
+        return self.path is not None
+
+
+def _shortcut(scene, path, lo, hi, resolution, seed):
+    """OMPL's vertex-reducing shortcut (random pairs joined by straight, checked motions) on
+    ``path[lo:hi + 1]``; returns the new path and the validity checks it spent."""
+    ob, og, ou = _ompl()
+    checker = _Checker(scene, resolution)
+    _seed(ou, seed)
+    space, info, _validator = checker.space_information(ob)
+    info.setup()
+    window = og.PathGeometric(info)
+    for posture in path[lo : hi + 1]:
+        s = space.allocState()
+        for i in _JOINTS:
+            s[i] = float(posture[i])
+        window.append(s)
+    og.PathSimplifier(info).reduceVertices(window)
+    kept = np.array(
+        [[window.getState(k)[i] for i in _JOINTS] for k in builtins.range(window.getStateCount())]
+    )
+    kept[0], kept[-1] = path[lo], path[hi]
+    return np.concatenate([path[:lo], kept, path[hi + 1 :]]), checker.checks
+
+
+def cag_repair(
+    scene: Scene,
+    path: np.ndarray,
+    start: np.ndarray | None = None,
+    goal: np.ndarray | None = None,
+    timeout_s: float = 60.0,
+    seed: int = 0,
+    max_step: float = 0.01,
+    resolution: float = DEFAULT_RESOLUTION,
+    shortcut_margin: int = 10,
+    range: float | None = None,  # noqa: A002 - OMPL's name
+) -> CagResult:
+    """Make a generated joint path (T, 6) collision-free (paper §Collision Avoidance Guarantee).
+
+    With ``start``/``goal`` given, the exact postures are joined to the path's ends first (the
+    generator reproduces them only to within its reconstruction error). Then: dense check (no
+    joint moves more than ``max_step`` between checked postures); every colliding stretch,
+    between the free postures before and after it, is replaced by a seeded RRT-Connect path;
+    each repaired window plus ``shortcut_margin`` waypoints either side is shortcut; the joined
+    path is verified densely. A repair that cannot finish within ``timeout_s`` (all stretches
+    together) or fails verification returns ``path=None``: a failure, to be counted.
+    """
+    t0 = time.perf_counter()
+    # generated paths may sit 1e-7 rad outside the ranges (float32): clip, don't reject
+    path = np.clip(np.atleast_2d(np.asarray(path, dtype=float)), JOINT_LOWER, JOINT_UPPER)
+    parts = [path]
+    if start is not None and not np.array_equal(path[0], start):
+        parts.insert(0, np.asarray(start, dtype=float)[None])
+    if goal is not None and not np.array_equal(path[-1], goal):
+        parts.append(np.asarray(goal, dtype=float)[None])
+    path = np.concatenate(parts)
+    waypoint, segment, checks = segment_collisions(scene, path, max_step)
+
+    def result(p, needed, n, status):
+        return CagResult(p, needed, n, time.perf_counter() - t0, checks, status)
+
+    if waypoint[0] or waypoint[-1]:
+        return result(None, True, 0, ("start" if waypoint[0] else "goal") + " collides")
+    stretches = colliding_stretches(segment)
+    if not stretches:
+        return result(path, False, 0, "free")
+    pieces, windows, last = [], [], 0
+    length = 0
+    for n, (a, b) in enumerate(stretches):
+        left = timeout_s - (time.perf_counter() - t0)
+        if left <= 0:
+            return result(None, True, len(stretches), f"timeout before stretch {n}")
+        # no OMPL simplification here: the shortcut below covers the stretch and its seams
+        sub = plan_ompl(
+            scene, path[a], path[b], "rrtconnect", left, seed + n, range, resolution, simplify=False
+        )
+        checks += sub.checks
+        if not sub.solved:
+            return result(None, True, len(stretches), f"stretch {n}: RRT-Connect {sub.status}")
+        pieces.append(path[last:a])
+        length += a - last
+        windows.append((length, length + len(sub.path) - 1))
+        pieces.append(sub.path)
+        length += len(sub.path)
+        last = b + 1
+    pieces.append(path[last:])
+    joined = np.concatenate(pieces)
+    # shortcut from the last window back, so earlier window indices stay valid
+    for lo, hi in reversed(windows):
+        lo, hi = max(0, lo - shortcut_margin), min(len(joined) - 1, hi + shortcut_margin)
+        joined, spent = _shortcut(scene, joined, lo, hi, resolution, seed)
+        checks += spent
+    _, seg_after, spent = segment_collisions(scene, joined, max_step)
+    checks += spent
+    if seg_after.any():
+        return result(None, True, len(stretches), "repaired path failed dense verification")
+    return result(joined, True, len(stretches), "repaired")

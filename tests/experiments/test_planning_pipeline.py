@@ -1,0 +1,66 @@
+"""End to end at tiny size: `dvc repro` of the optimize and timing stages in a repo copy."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from conftest import BIN, run_in
+from mcap.reader import make_reader
+
+from latentcgan.experiments.timing_race import METHODS, PAIRS
+
+# a tiny untrained model stands in for the train stage's checkpoint (E = identity, G a warp)
+PLANT_MODEL = """
+import torch
+from latentcgan.config import ModelParams
+from latentcgan.learning.models import build_model, save_model
+m = build_model(ModelParams(trunk=(16,) * 7, conv_channels=(2,) * 5, obs_width=16, residual=True))
+with torch.no_grad():
+    m.encoder.out.weight.zero_(); m.encoder.out.bias.zero_(); m.generator.out.weight.mul_(10.0)
+save_model('models/full/model.pt', m)
+"""
+
+
+def _messages(path) -> int:
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary().statistics.message_count
+
+
+def test_optimize_and_timing_stages(repo_copy):
+    repo = repo_copy
+    dvc = str(BIN / "dvc")
+    run_in(repo, [dvc, "repro", "conditions", "queries"])
+    subprocess.run([sys.executable, "-c", PLANT_MODEL], cwd=repo, check=True)
+    run_in(repo, [dvc, "repro", "--single-item", "optimize"])
+    run_in(repo, [dvc, "repro", "--single-item", "timing"])
+
+    opt = json.loads((repo / "metrics/optimize.json").read_text())
+    assert opt["queries"] == 6  # tiny: 2 test conditions x 3 queries
+    assert set(opt["rows"]) >= {"none", "velocity", "acceleration", "jerk", "mix"}
+    assert "collision_term" in opt and opt["machine"]
+    table2 = (repo / "reports/table2.md").read_text()
+    assert "1.16 ± 0.21" in table2 and "Mix of v, a, j" in table2
+    assert (repo / "reports/figures/optimize_profiles.png").stat().st_size > 5_000
+    curves = json.loads((repo / "plots/optimize/convergence.json").read_text())
+    assert {"iteration", "objective", "relative_cost"} <= set(curves[0])
+    # 6 targets (line, 4 objectives, velocity+collision) x 6 queries
+    assert _messages(repo / "logs/episodes/optimize.mcap") == 6 * 6
+
+    tim = json.loads((repo / "metrics/timing.json").read_text())
+    for pair in PAIRS:
+        block = tim["pairs"][f"{pair[0]}-{pair[1]}"]
+        for m in METHODS:
+            assert {"success_rate", "time_ms", "length_m", "trials"} <= set(block[m])
+            assert {"mean", "sd", "median"} <= set(block[m]["time_ms"])
+    n = tim["queries"]
+    assert n >= 1 and tim["trials_per_query"] == 2
+    assert tim["overall"]["rrtconnect"]["trials"] == 2 * n
+    assert tim["overall"]["ours"]["success_rate"] == 100.0  # CAG guarantees it
+    assert {"encoder_s", "generator_s", "check_s"} <= set(tim["breakdown_ms"])
+    assert "Xeon" in tim["machine"] or "thread" in tim["machine"]
+    table3 = (repo / "reports/table3.md").read_text()
+    assert "Ours (only CAG)" in table3 and "119.16 ± 2.54" in table3
+    assert (repo / "reports/figures/timing_growth.png").stat().st_size > 5_000
+    assert _messages(repo / "logs/episodes/timing.mcap") == 4 * 2 * n  # 4 runs x trials x queries

@@ -1,0 +1,68 @@
+"""OMPL baselines and CAG on the real scene."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from latentcgan.errors import InputError
+from latentcgan.planning.repair import (
+    cag_repair,
+    colliding_stretches,
+    plan_ompl,
+    segment_collisions,
+)
+
+# Two free postures left and right of the shelf; the straight joint line between them hits it.
+START = np.array([1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
+GOAL = np.array([-1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
+
+
+@pytest.mark.parametrize("planner", ["rrtconnect", "rrt"])
+def test_ompl_solves_a_simple_query_densely_free_and_seeded(scene, planner):
+    assert scene.is_free(START) and scene.is_free(GOAL)
+    assert not scene.path_is_free(np.stack([START, GOAL]))
+    result = plan_ompl(scene, START, GOAL, planner=planner, timeout_s=20.0, seed=3)
+    assert result.solved, result.status
+    assert np.allclose(result.path[0], START) and np.allclose(result.path[-1], GOAL)
+    assert scene.path_is_free(result.path, max_step=0.01)
+    assert result.checks > 0 and 0 < result.solve_s <= result.time_s
+    again = plan_ompl(scene, START, GOAL, planner=planner, timeout_s=20.0, seed=3)
+    assert again.checks == result.checks and np.array_equal(again.path, result.path)
+
+
+def test_ompl_reports_colliding_start_and_bad_planner(scene):
+    inside_floor = np.array([0.0, 1.9, 0.0, 0.0, 0.0, 0.0])
+    assert not scene.is_free(inside_floor)
+    result = plan_ompl(scene, inside_floor, GOAL)
+    assert not result.solved and "start" in result.status
+    with pytest.raises(InputError, match="planner"):
+        plan_ompl(scene, START, GOAL, planner="prm")
+
+
+def test_segment_check_matches_scene_dense_check(scene):
+    line = START + np.linspace(0, 1, 40)[:, None] * (GOAL - START)
+    waypoint, segment, checks = segment_collisions(scene, line)
+    k = int(segment.argmax())
+    assert segment.any() and not scene.path_is_free(line)
+    assert scene.path_is_free(line[: k + 1]) and not scene.path_is_free(line[k : k + 2])
+    assert waypoint.tolist() == scene.collides(line).tolist()
+    assert checks >= 40
+    assert colliding_stretches(np.array([0, 1, 1, 0, 0, 1, 0], bool)) == [(1, 3), (5, 6)]
+
+
+def test_cag_repairs_a_path_through_the_shelf_densely_free(scene):
+    """The straight joint line from left of the shelf to its right runs through it (a planted
+    obstacle): CAG must keep the free ends of the path and replace only the colliding stretch."""
+    line = START + np.linspace(0, 1, 200)[:, None] * (GOAL - START)
+    waypoint, segment, _ = segment_collisions(scene, line)
+    assert segment.any()
+    result = cag_repair(scene, line, seed=0, timeout_s=30.0)
+    assert result.solved and result.needed and result.status == "repaired", result.status
+    assert result.stretches == len(colliding_stretches(segment))
+    assert np.array_equal(result.path[0], START) and np.array_equal(result.path[-1], GOAL)
+    assert scene.path_is_free(result.path, max_step=0.01)
+    first_bad = int(segment.argmax())
+    assert np.array_equal(result.path[: first_bad - 10], line[: first_bad - 10])  # untouched
+    free = cag_repair(scene, result.path)
+    assert free.status == "free" and not free.needed and np.array_equal(free.path, result.path)
