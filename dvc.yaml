@@ -142,6 +142,8 @@ stages:
     metrics:
       - metrics/optimize.json:
           cache: false
+      - metrics/timings/optimize.json:
+          cache: false
     plots:
       - plots/optimize/convergence.json:
           cache: false
@@ -213,6 +215,8 @@ stages:
     metrics:
       - metrics/export.json:
           cache: false
+      - metrics/timings/export.json:
+          cache: false
   report:
     cmd: PYTHONPATH=src python pipeline/report.py
     deps:
@@ -227,6 +231,7 @@ stages:
       - metrics/optimize.json
       - metrics/timing.json
       - metrics/export.json
+      - metrics/timings
       - logs/train
       - exports
     params:
@@ -234,6 +239,8 @@ stages:
       - timing
     outs:
       - reports/REPORT.md:
+          cache: false
+      - reports/timings.md:
           cache: false
       - reports/figures/scene.png:
           cache: false

@@ -4,8 +4,8 @@ exports/index.json, metrics/export.json."""
 import torch
 
 from latentcgan.config import ExportParams, PlanParams, TrajectoryParams, load_section
-from latentcgan.experiments.sample_exports import export_samples
-from latentcgan.files import write_json
+from latentcgan.experiments.sample_exports import EXPORT_WALL_CLOCK, export_samples
+from latentcgan.files import write_metrics
 
 if __name__ == "__main__":
     torch.set_num_threads(1)
@@ -14,4 +14,4 @@ if __name__ == "__main__":
         load_section("plan", PlanParams),
         load_section("trajectory", TrajectoryParams),
     )
-    write_json("metrics/export.json", metrics)
+    write_metrics("metrics/export.json", metrics, EXPORT_WALL_CLOCK)

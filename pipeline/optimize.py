@@ -4,6 +4,7 @@ import numpy as np
 
 from latentcgan.config import OptimizeParams
 from latentcgan.experiments.optimization import (
+    OPTIMIZE_WALL_CLOCK,
     history_rows,
     log_paths,
     plot_profiles,
@@ -12,7 +13,7 @@ from latentcgan.experiments.optimization import (
     table2_markdown,
 )
 from latentcgan.experiments.stage_inputs import load_stage_inputs
-from latentcgan.files import write_json, write_text
+from latentcgan.files import write_json, write_metrics, write_text
 from latentcgan.hardware import machine_description
 from latentcgan.recording.episodes import episode_log_path
 
@@ -25,8 +26,8 @@ if __name__ == "__main__":
     machine = machine_description(params.threads)
     metrics = summarize(sets, params)
     metrics.update(machine=machine, variant=params.variant, model_step=model.step)
-    write_json("metrics/optimize.json", metrics)
-    write_text("reports/table2.md", table2_markdown(metrics, params, machine))
+    write_metrics("metrics/optimize.json", metrics, OPTIMIZE_WALL_CLOCK)
+    write_text("reports/table2.md", table2_markdown(metrics, params))
     write_json("plots/optimize/convergence.json", history_rows(sets))
     line = sets[0]
     example = int(np.flatnonzero(line.free)[0]) if line.free.any() else 0

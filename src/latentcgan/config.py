@@ -149,6 +149,30 @@ class TrainParams:
     """Extension: lambda_map decays (cosine) to this by the end of the run; None = constant."""
     col_warmup_steps: int = 0
     """Extension: lambda_GAN and lambda_col ramp up linearly over these first steps."""
+    line_start_step: int = 0
+    """Extension (curriculum): the line penalty (lambda_line) is off before this step..."""
+    line_ramp_steps: int = 0
+    """...and ramps up linearly over this many steps after it (0: full weight at once)."""
+    line_encoder_grad: bool = False
+    """Extension (curriculum): the line penalty's gradient reaches E through the line's ends
+    (False: E(start), E(goal) are constants of the penalty, as before)."""
+    hardneg_every: int = 0
+    """Extension (real-checker hard negatives, ``learning/hard_negatives.py``): every this many
+    steps, latent lines between encoded region postures of the batch's conditions are checked
+    with MuJoCo and the colliding codes kept in a per-condition replay buffer. 0 = off."""
+    hardneg_pairs: int = 8
+    """Hard negatives: region-posture pairs (lines) per batch condition per mining step."""
+    hardneg_points: int = 32
+    """Hard negatives: interior codes checked per line."""
+    hardneg_buffer: int = 512
+    """Hard negatives: replay-buffer capacity per training condition."""
+    hardneg_fraction: float = 0.25
+    """Hard negatives: buffer entries per step, as a share of batch_size (D's L_col on their
+    postures, G's GAN term on their codes)."""
+    lambda_hardneg_d: float = 1.0
+    """Hard negatives: factor on the L_col switch weight of the buffer's postures in D's loss."""
+    lambda_hardneg_g: float = 1.0
+    """Hard negatives: weight of G's GAN term -log D(G(z_hard, c)) on the buffer's codes."""
     seed: int = 0
     """Seed of the weights, the batches and z."""
     validate_every: int = 1000
@@ -181,6 +205,9 @@ class TrainParams:
             "validation_samples": self.validation_samples,
             "checkpoint_every": self.checkpoint_every,
             "threads": self.threads,
+            "hardneg_pairs": self.hardneg_pairs,
+            "hardneg_points": self.hardneg_points,
+            "hardneg_buffer": self.hardneg_buffer,
         }
         for key, value in positive.items():
             if value < 1:
@@ -197,7 +224,13 @@ class TrainParams:
                 f"params key train.gan_loss: expected nonsaturating or minimax, "
                 f"got {self.gan_loss!r}"
             )
-        for key in ("region_fraction", "line_fraction"):
+        for key in ("line_start_step", "line_ramp_steps", "hardneg_every"):
+            if getattr(self, key) < 0:
+                raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
+        for key in ("lambda_hardneg_d", "lambda_hardneg_g"):
+            if getattr(self, key) < 0:
+                raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
+        for key in ("region_fraction", "line_fraction", "hardneg_fraction"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise InputError(
                     f"params key train.{key}: expected in [0, 1], got {getattr(self, key)}"

@@ -228,8 +228,13 @@ def _pct(x: float | None) -> str:
     return "–" if x is None else f"{100 * x:+.1f} %"
 
 
-def table2_markdown(metrics: dict, params: OptimizeParams, machine: str) -> str:
-    """reports/table2.md: ours beside the paper's, with relative changes."""
+#: The wall-clock keys of ``metrics/optimize.json`` (they go to ``metrics/timings/optimize.json``).
+OPTIMIZE_WALL_CLOCK = ["machine", "rows/*/seconds", "rows/*/seconds_per_path"]
+
+
+def table2_markdown(metrics: dict, params: OptimizeParams) -> str:
+    """reports/table2.md: ours beside the paper's, with relative changes (no wall-clock
+    figures: the optimisation times are in ``optimize_times_markdown``)."""
     rows = metrics["rows"]
     lines = [
         "# Table 2 — planning on arbitrary optimisation criteria",
@@ -242,11 +247,11 @@ def table2_markdown(metrics: dict, params: OptimizeParams, machine: str) -> str:
         "",
         f"Adam: {params.iterations} iterations (paper: 500–2,500), lr {params.lr:g} "
         f"({params.schedule}), all paths as one batch, α = {params.alpha:g}, β = {params.beta:g}. "
-        f"Machine: {machine}.",
+        "Wall times: `reports/timings.md`.",
         "",
         "| Target | paths (improved) | Σ‖v‖² | Σ‖a‖² | Σ‖j‖² | Δv | Δa | Δj | paper Σ‖v‖² | "
-        "paper Σ‖a‖² | paper Σ‖j‖² | paper Δv | paper Δa | paper Δj | time (s, all paths) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "paper Σ‖a‖² | paper Σ‖j‖² | paper Δv | paper Δa | paper Δj |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     paper0 = PAPER_TABLE2["none"]
     for name in ["none", *params.objectives]:
@@ -256,15 +261,15 @@ def table2_markdown(metrics: dict, params: OptimizeParams, machine: str) -> str:
         paper = PAPER_TABLE2[name]
         ours = [_fmt(row[t]) for t in TERMS]
         if name == "none":
-            rel, prel, paths, secs = ["–"] * 3, ["–"] * 3, str(metrics["line_free"]), "–"
+            rel, prel, paths = ["–"] * 3, ["–"] * 3, str(metrics["line_free"])
         else:
             rel = [_pct(row["relative_change"][t]) for t in TERMS]
             prel = [_pct(paper[i][0] / paper0[i][0] - 1) for i in range(3)]
-            paths, secs = f"{row['paths']} ({row['improved']})", f"{row['seconds']:.1f}"
+            paths = f"{row['paths']} ({row['improved']})"
         pap = [f"{m:g} ± {s:g}" for m, s in paper]
         lines.append(
             f"| {LABELS[name]} | {paths} | {' | '.join(ours)} | {' | '.join(rel)} | "
-            f"{' | '.join(pap)} | {' | '.join(prel)} | {secs} |"
+            f"{' | '.join(pap)} | {' | '.join(prel)} |"
         )
     lines += [
         "",

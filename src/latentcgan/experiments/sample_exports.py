@@ -13,7 +13,8 @@ Outputs (file stem ``c<grid index>_q<query index>_<objective>``):
   objective, files, and the trajectory's duration, peak speed/acceleration fractions and minimum
   clearance, or the reason it failed (no file then). No timings: the same inputs give the same
   index;
-- ``metrics/export.json``: counts and the wall times (planning, TOPP-RA) of this run.
+- ``metrics/export.json``: counts; ``metrics/timings/export.json``: the wall times (planning,
+  TOPP-RA) of this run.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from latentcgan.files import load_npz, write_json
 from latentcgan.world.scene import Condition, Scene
 
 EXPORT_DIR = Path("exports")
+#: The wall-clock keys of ``metrics/export.json`` (they go to ``metrics/timings/export.json``).
+EXPORT_WALL_CLOCK = ["export/planning_ms_mean", "export/toppra_ms_mean"]
 RRD_DIR = Path("logs/rerun/export")
 
 

@@ -137,3 +137,22 @@ def line_collision_loss(classifier_logit: torch.Tensor) -> tuple[torch.Tensor, d
         "loss/line_col": _f(loss),
         "train/line_p_collide": _f(torch.sigmoid(classifier_logit).mean()),
     }
+
+
+def hard_negative_d_loss(
+    logit: torch.Tensor, weight: torch.Tensor
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Extension: L_col on the replay buffer's colliding line postures, -log(1 - D(theta_hard))
+    (B,) weighted per sample by ``weight`` (B,) (switch weight x factor; 0 for empty slots)."""
+    per = F.softplus(logit)
+    loss = (weight * per).mean()
+    return loss, {"loss/hardneg_d": _f(loss), "hardneg/d_p_free": _f(torch.sigmoid(logit).mean())}
+
+
+def hard_negative_g_loss(
+    logit: torch.Tensor, valid: torch.Tensor
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Extension: G's non-saturating GAN term -log D(G(z_hard, c)) on the buffer's codes (B,),
+    averaged over the ``valid`` (B,) slots."""
+    loss = (valid * F.softplus(-logit)).sum() / valid.sum().clamp(min=1.0)
+    return loss, {"loss/hardneg_g": _f(loss)}

@@ -25,7 +25,7 @@ import hashlib
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +36,7 @@ from latentcgan.config import ModelParams, TrainParams, to_dict
 from latentcgan.errors import InputError
 from latentcgan.files import atomic_path
 from latentcgan.hardware import resolve_device
-from latentcgan.learning import losses
+from latentcgan.learning import hard_negatives, losses
 from latentcgan.learning.models import (
     Discriminator,
     LatentModel,
@@ -47,7 +47,7 @@ from latentcgan.learning.quality import build_quality_set, evaluate_quality
 from latentcgan.world.conditions import conditions
 from latentcgan.world.dataset import Dataset
 from latentcgan.world.regions import region_boxes
-from latentcgan.world.scene import Scene
+from latentcgan.world.scene import Condition, Scene
 
 VARIANTS = ("full", "no_map", "no_col")
 #: Start/goal postures keep this distance to the shelf and the floor (paper: 5 cm).
@@ -86,6 +86,7 @@ class TrainingData:
     near_region: tuple[torch.Tensor, torch.Tensor]  # free, flange within REGION_NEAR of a box
     endpoints: tuple[torch.Tensor, torch.Tensor]  # free, flange in a box, >= 5 cm clearance
     fingerprint: str
+    condition_of: list[Condition] = field(default_factory=list)  # (C,) shelf of each column
 
 
 def _pools(mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -136,6 +137,7 @@ def prepare_data(dataset: Dataset, depth_table: np.ndarray) -> TrainingData:
         near_region=_pools(free & near),
         endpoints=_pools(free & inside & clear),
         fingerprint=h.hexdigest()[:16],
+        condition_of=[grid[int(ci)].condition for ci in dataset.condition_index],
     )
 
 
@@ -214,6 +216,7 @@ class TrainState:
     opt_c: torch.optim.Optimizer | None
     rng: torch.Generator
     step: int = 0
+    hard: hard_negatives.HardNegatives | None = None  # extension: the replay buffer
 
     def modules(self) -> dict[str, torch.nn.Module]:
         mods = {
@@ -232,12 +235,15 @@ class TrainState:
         return opts
 
     def state_dict(self) -> dict:
-        return {
+        state = {
             "step": self.step,
             "rng": self.rng.get_state(),
             **{k: m.state_dict() for k, m in self.modules().items()},
             **{k: o.state_dict() for k, o in self.optimisers().items()},
         }
+        if self.hard is not None:
+            state["hard_negatives"] = self.hard.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         self.step = int(state["step"])
@@ -246,6 +252,8 @@ class TrainState:
             m.load_state_dict(state[k])
         for k, o in self.optimisers().items():
             o.load_state_dict(state[k])
+        if self.hard is not None:
+            self.hard.load_state_dict(state["hard_negatives"])
 
 
 def init_state(
@@ -270,7 +278,14 @@ def init_state(
     if classifier is not None:
         opt_c = torch.optim.Adam(classifier.parameters(), lr=params.lr, betas=(0.9, 0.999))
     rng = torch.Generator().manual_seed(params.seed)
-    return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng)
+    hard = None
+    if params.hardneg_every > 0:
+        if depth is None:
+            raise ValueError("hard negatives need the training images (depth) to size the buffer")
+        hard = hard_negatives.HardNegatives.empty(
+            depth.shape[0], params.hardneg_buffer, params.seed
+        )
+    return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng, hard=hard)
 
 
 def learning_rate(params: TrainParams, step: int) -> float:
@@ -291,6 +306,15 @@ def lambda_map_at(params: TrainParams, step: int) -> float:
     return lo + 0.5 * (hi - lo) * (1.0 + math.cos(math.pi * frac))
 
 
+def line_ramp(params: TrainParams, step: int) -> float:
+    """Curriculum factor of lambda_line: 0 before ``line_start_step``, then a linear ramp."""
+    if step < params.line_start_step:
+        return 0.0
+    if params.line_ramp_steps <= 0:
+        return 1.0
+    return min(1.0, (step - params.line_start_step + 1) / params.line_ramp_steps)
+
+
 def warmup(params: TrainParams, step: int) -> float:
     """Ramp factor of lambda_GAN and lambda_col (1 without a warm-up)."""
     if params.col_warmup_steps <= 0:
@@ -298,8 +322,15 @@ def warmup(params: TrainParams, step: int) -> float:
     return min(1.0, step / params.col_warmup_steps)
 
 
-def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str, float]:
-    """One D update, one G/E update (and a classifier update); returns the metrics."""
+def train_step(
+    state: TrainState,
+    batch: Batch,
+    params: TrainParams,
+    data: TrainingData | None = None,
+    mining_scene: Scene | None = None,
+) -> dict[str, float]:
+    """One D update, one G/E update (and a classifier update); returns the metrics. ``data``
+    and ``mining_scene`` are needed only by the hard-negative extension."""
     g, e, d, clf = state.generator, state.encoder, state.discriminator, state.classifier
     idx = batch.index
     ramp = warmup(params, state.step)
@@ -329,6 +360,21 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
         lambda_col=params.lambda_col * ramp,
         lambda_col_shelf=params.lambda_col_shelf * ramp,
     )
+    hard = None
+    if state.hard is not None:
+        n_hard = max(1, round(params.batch_size * params.hardneg_fraction))
+        idx_h = idx[:n_hard]
+        z_h, x_h, shelf_h, valid_h = (
+            t.to(idx.device) for t in state.hard.draw(batch.cond.cpu()[idx_h.cpu()])
+        )
+        _, w_h = losses.switch_weights(
+            torch.zeros(len(x_h), device=idx.device),
+            shelf_h,
+            clearance_switch=params.clearance_switch,
+            lambda_col=params.lambda_col * ramp,
+            lambda_col_shelf=params.lambda_col_shelf * ramp,
+        )
+        hard = (idx_h, z_h, x_h, w_h * valid_h * params.lambda_hardneg_d, valid_h)
     for _ in range(params.d_steps):
         with torch.no_grad():
             fake = g(z, batch.depth, idx)
@@ -341,6 +387,12 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
             col_weight if use_col else None,
             lambda_gan=params.lambda_gan * max(ramp, 1e-3),
         )
+        if hard is not None:
+            l_hd, m_hd = losses.hard_negative_d_loss(
+                d.forward_features(hard[2], gates_d, hard[0])[:, 0], hard[3]
+            )
+            loss_d = loss_d + l_hd
+            metrics.update(m_hd)
         state.opt_d.zero_grad(set_to_none=True)
         loss_d.backward()
         state.opt_d.step()
@@ -370,14 +422,29 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
         )
         metrics.update(m)
         total = total + lam_map * l_map
-    if clf is not None and n_line and params.lambda_line > 0:
-        with torch.no_grad():
-            gates_c = clf.condition_features(batch.depth)
-        l_line, m = losses.line_collision_loss(
-            clf.forward_features(fake[:n_line], gates_c, idx[:n_line])[:, 0]
+    if hard is not None:
+        fake_h = g.forward_features(hard[1], gates_g, hard[0])
+        l_hg, m = losses.hard_negative_g_loss(
+            d.forward_features(fake_h, gates_d, hard[0])[:, 0], hard[4]
         )
         metrics.update(m)
-        total = total + params.lambda_line * l_line
+        total = total + params.lambda_hardneg_g * l_hg
+    lam_line = params.lambda_line * line_ramp(params, state.step)
+    if clf is not None and n_line and lam_line > 0:
+        with torch.no_grad():
+            gates_c = clf.condition_features(batch.depth)
+        fake_line = fake[:n_line]
+        if params.line_encoder_grad:  # the line's ends carry E's gradient
+            li = idx[:n_line]
+            za = e.forward_features(batch.line_a, gates_e, li).clamp(0, 1)
+            zb = e.forward_features(batch.line_b, gates_e, li).clamp(0, 1)
+            fake_line = g.forward_features(za + batch.line_t * (zb - za), gates_g, li)
+        l_line, m = losses.line_collision_loss(
+            clf.forward_features(fake_line, gates_c, idx[:n_line])[:, 0]
+        )
+        metrics.update(m)
+        total = total + lam_line * l_line
+        metrics["train/lambda_line"] = lam_line
     state.opt_ge.zero_grad(set_to_none=True)
     total.backward()
     state.opt_ge.step()
@@ -386,6 +453,25 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
     metrics["train/encoder_code_min_face_distance"] = float(
         torch.minimum(z_free, 1 - z_free).detach().min(dim=1).values.median()
     )
+    if state.hard is not None and state.step % params.hardneg_every == 0:
+        if data is None or mining_scene is None:
+            raise ValueError("hard negatives need train_step(..., data=, mining_scene=)")
+        metrics.update(
+            hard_negatives.mine(
+                state.hard,
+                g,
+                e,
+                [t.detach() for t in gates_g],
+                [t.detach() for t in gates_e],
+                batch.cond.cpu(),
+                data.endpoints,
+                data.x,
+                data.condition_of,
+                mining_scene,
+                params.hardneg_pairs,
+                params.hardneg_points,
+            )
+        )
 
     # ---- extension: the collision classifier on the labels
     if clf is not None:
@@ -520,9 +606,10 @@ def train(
     log_every = max(1, min(50, params.validate_every))
     for mod in state.modules().values():
         mod.train()
+    mining_scene = Scene() if state.hard is not None else None
     while state.step < params.steps:
         batch = sample_batch(data, params, state.rng, device)
-        m = train_step(state, batch, params)
+        m = train_step(state, batch, params, data, mining_scene)
         for k, v in m.items():
             acc.setdefault(k, []).append(v)
         step = state.step

@@ -1,0 +1,140 @@
+"""Issue 11 extensions of the training loop: real-checker hard negatives, the line-penalty
+curriculum, and a golden value showing that with them off training is what it was."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from latentcgan.config import CollectParams, ModelParams, TrainParams
+from latentcgan.errors import InputError
+from latentcgan.learning import hard_negatives as H
+from latentcgan.learning import train as T
+from latentcgan.learning.models import load_model
+from latentcgan.world.dataset import collect, load_dataset
+from latentcgan.world.scene import Scene, unscale_joints
+
+MODEL = ModelParams(trunk=(16,) * 7, conv_channels=(2, 2, 2, 2, 2), obs_width=16)
+PARAMS = TrainParams(
+    steps=8,
+    batch_size=32,
+    conditions_per_batch=4,
+    lr=1e-3,
+    validate_every=2,
+    validation_conditions=1,
+    validation_samples=8,
+    checkpoint_every=2,
+    quality_conditions=0,
+    region_fraction=0.5,
+    line_fraction=0.25,
+    lambda_line=1.0,
+)
+HARD = dataclasses.replace(PARAMS, hardneg_every=2, hardneg_pairs=4, hardneg_points=8)
+#: sums and absolute sums of G, E, D's float state after 8 steps of PARAMS, recorded with the
+#: code before the extensions existed (commit 6b75fc8): off, they change nothing.
+GOLDEN = [
+    4930.603654809147,
+    5453.738770201449,
+    4961.094576977717,
+    5466.854371508642,
+    4959.938919795895,
+    5442.277136574281,
+]
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dataset")
+    collect(CollectParams(n_postures=200, seed=3, workers=1, shard_size=200, chunk_size=200), out)
+    depth = np.random.default_rng(0).random((495, 60, 80)).astype(np.float32)
+    return load_dataset(out), depth
+
+
+def _weights(path) -> list[float]:
+    m = load_model(path)
+    vals = []
+    for net in (m.generator, m.encoder, m.discriminator):
+        tensors = [t.double() for t in net.state_dict().values() if t.is_floating_point()]
+        vals += [sum(float(t.sum()) for t in tensors), sum(float(t.abs().sum()) for t in tensors)]
+    return vals
+
+
+def test_with_the_extensions_off_training_is_unchanged(tiny_data, tmp_path):
+    ds, depth = tiny_data
+    T.train(MODEL, PARAMS, "full", ds, depth, tmp_path / "m.pt", None, tmp_path / "ck.pt")
+    assert _weights(tmp_path / "m.pt") == pytest.approx(GOLDEN, rel=1e-9)
+
+
+def test_mining_keeps_exactly_the_colliding_line_postures(tiny_data):
+    ds, depth = tiny_data
+    data = T.prepare_data(ds, depth)
+    state = T.init_state(MODEL, HARD, data.depth)
+    batch = T.sample_batch(data, HARD, state.rng)
+    g, e = state.generator, state.encoder
+    g.eval()  # as the test checks G below in eval mode
+    with torch.no_grad():
+        gates_g, gates_e = g.condition_features(batch.depth), e.condition_features(batch.depth)
+    scene = Scene()
+    m = H.mine(
+        state.hard, g, e, gates_g, gates_e, batch.cond, data.endpoints, data.x,
+        data.condition_of, scene, pairs=4, points=8,
+    )  # fmt: skip
+    assert state.hard.mined == 4 * 4 * 8
+    assert m["hardneg/line_colliding_fraction"] == state.hard.found / state.hard.mined
+    stored = 0
+    for column in batch.cond.tolist():
+        n = int(state.hard.count[column])
+        stored += n
+        if n:
+            scene.set_condition(data.condition_of[column])
+            theta = unscale_joints(state.hard.x[column, :n].double().numpy())
+            res = scene.check(theta)
+            assert res.collision.all()
+            assert (res.shelf_collision == state.hard.shelf[column, :n].numpy()).all()
+            # the stored posture is G of the stored code under that condition's image
+            k = batch.cond.tolist().index(column)
+            idx = torch.full((n,), k, dtype=torch.long)
+            with torch.no_grad():
+                g.eval()
+                x = g.forward_features(state.hard.z[column, :n], gates_g, idx).clamp(0, 1)
+            assert torch.allclose(x, state.hard.x[column, :n], atol=1e-6)
+    assert stored == state.hard.found > 0  # an untrained G collides somewhere on 128 codes
+    assert g.training is False and e.training is True  # mine() restored the modes it found
+
+
+def test_ring_buffer_overwrites_the_oldest_and_draws_only_filled_slots():
+    buf = H.HardNegatives.empty(3, capacity=4, seed=0)
+    for i in range(6):
+        buf.add(1, torch.full((1, 6), float(i)), torch.zeros(1, 6), torch.tensor([True]))
+    assert int(buf.count[1]) == 4 and sorted(buf.z[1, :, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]
+    z, _, _, valid = buf.draw(torch.tensor([0, 1, 1, 2]))
+    assert valid.tolist() == [0.0, 1.0, 1.0, 0.0] and z[1, 0] >= 2.0
+
+
+def test_training_with_hard_negatives_runs_and_resumes_exactly(tiny_data, tmp_path):
+    ds, depth = tiny_data
+    a, b = tmp_path / "a", tmp_path / "b"
+    T.train(MODEL, HARD, "full", ds, depth, a / "m.pt", None, a / "ck.pt")
+    out = T.train(MODEL, HARD, "full", ds, depth, b / "m.pt", None, b / "ck.pt", stop_after=4)
+    assert out == {"interrupted_at": 4}
+    saved = torch.load(b / "ck.pt", weights_only=False)["state"]
+    assert saved["hard_negatives"]["mined"] > 0  # the buffer is in the checkpoint
+    T.train(MODEL, HARD, "full", ds, depth, b / "m.pt", None, b / "ck.pt")
+    assert _weights(a / "m.pt") == _weights(b / "m.pt")
+    assert _weights(a / "m.pt") != pytest.approx(GOLDEN, rel=1e-6)  # it did change training
+
+
+def test_line_curriculum_ramp():
+    p = TrainParams(line_start_step=10, line_ramp_steps=4)
+    assert [T.line_ramp(p, s) for s in (0, 9, 10, 11, 13, 100)] == [0, 0, 0.25, 0.5, 1, 1]
+    assert T.line_ramp(TrainParams(), 0) == 1.0
+
+
+def test_extension_params_are_validated():
+    with pytest.raises(InputError, match="train.hardneg_fraction"):
+        TrainParams(hardneg_fraction=1.5).validate()
+    with pytest.raises(InputError, match="train.hardneg_every"):
+        TrainParams(hardneg_every=-1).validate()
+    with pytest.raises(InputError, match="train.hardneg_points"):
+        TrainParams(hardneg_points=0).validate()
