@@ -7,7 +7,7 @@ PROFILE ?=
 export DVC_NO_ANALYTICS := 1
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: repro test lint bench install
+.PHONY: repro test lint bench install experiment experiments-report
 
 $(BIN)/.installed: pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -32,3 +32,14 @@ lint: install
 
 bench: install
 	$(BIN)/python benchmarks/collision.py
+
+## make experiment NAME=hn10 SET="-S train.hardneg_every=10" [QUEUE=1]: one training experiment on
+## the short evaluation path (train@full + evaluate@full) as a DVC experiment, in a temporary copy
+## of the workspace (QUEUE=1: queued instead; run the queue with `dvc queue start -j 2`). Then
+## `make experiments-report` adds it to reports/experiments.{json,md}.
+experiment: install
+	@test -n "$(NAME)" || { echo "error: NAME=... is required (the experiment's name)"; exit 2; }
+	$(BIN)/dvc exp run $(if $(QUEUE),--queue,--temp) -n $(NAME) $(SET) evaluate@full
+
+experiments-report: install
+	$(BIN)/python -m latentcgan.experiments.sweeps

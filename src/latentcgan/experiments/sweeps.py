@@ -1,0 +1,280 @@
+"""The training-experiment harness (issue 11): DVC experiments in, ``reports/experiments.md`` out.
+
+An experiment is a ``dvc exp run`` of the short evaluation path — ``evaluate@full`` and what it
+needs (``train@full``; data and queries come from the cache) — with params overridden by
+``-S``, e.g.::
+
+    dvc exp run -n hn10 -S train.hardneg_every=10 evaluate@full          # now, in the workspace
+    dvc exp run --queue -n s16k -S train.steps=16000 evaluate@full       # queued ...
+    dvc queue start -j 2                                                 # ... two at a time
+
+(``make experiment NAME=… SET="…"`` wraps the first). ``python -m latentcgan.experiments.sweeps``
+then reads ``dvc exp show --json -A``, adds every finished experiment to the committed registry
+``reports/experiments.json`` (so results outlive the local experiment refs, which are not
+pushed) and writes ``reports/experiments.md`` and ``reports/figures/scaling.png``: each row with
+its params diff against its baseline commit, wall time, steps/s, the quick quality figures
+(a)–(d) of ``metrics/train/full.json`` and the Table 1 test figure of
+``metrics/evaluate/full.json``. The table of the earlier runner (E00–E12, issue 3) is kept
+below it, marked as such.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from latentcgan.files import atomic_path, write_json, write_text
+
+REGISTRY = Path("reports/experiments.json")
+REPORT = Path("reports/experiments.md")
+FIGURE = Path("reports/figures/scaling.png")
+#: What a row shows, from which metrics file of the experiment.
+TRAIN = "metrics/train/full.json"
+TRAIN_TIMES = "metrics/timings/train/full.json"
+EVALUATE = "metrics/evaluate/full.json"
+#: Params that never change a result (so they are left out of the diff).
+IGNORED = {"train.threads", "train.device", "collect.workers"}
+
+#: Rows measured before this harness existed (issue 3's runner, issue 11's text), verbatim.
+EARLIER = [
+    # name, configuration, steps, minutes, (a) %, (b) median cm, (b) < 5 cm %, (c) %, (d),
+    # Table 1 test success (collision-free) or None
+    ("E00", "paper network + paper losses (plain G/E, switch on both)", 1800, None, 0.0, 80.1, 0, 0.0, 0.000, None),  # noqa: E501
+    ("E01", "combo (residual G/E + region_fraction 0.5 + switch on L_map only)", 1800, None, 22.1, 3.1, 68, 0.9, 0.427, None),  # noqa: E501
+    ("E02", "combo, batch 256 over 4 conditions", 1800, None, 15.7, 29.1, 17, 0.0, 0.187, None),
+    ("E03", "E02 + classifier line penalty (25 % of z on lines, lambda_line 10)", 1800, None, 22.0, 81.8, 0, 0.0, 0.000, None),  # noqa: E501
+    ("E04", "combo + E codes in [0.05, 0.95] (the committed default since)", 1800, None, 20.0, 3.2, 70, 0.9, 0.440, None),  # noqa: E501
+    ("E05", "combo, no BN + per-pixel standardised depth", 1800, None, 5.2, 31.7, 11, 0.0, 0.136, None),  # noqa: E501
+    ("E06", "combo + line penalty lambda_line 10 (batch 512 / 8 cond.)", 1800, None, 20.2, 76.3, 0, 0.0, 0.000, None),  # noqa: E501
+    ("E07", "E04 + line penalty lambda_line 100", 1800, None, 9.2, 37.2, 1, 0.0, 0.037, None),
+    ("E08", "E05 + line penalty lambda_line 10", 1800, None, 3.7, 64.6, 0, 0.0, 0.000, None),
+    ("E09", "E04 + lambda_map cosine 10 -> 1", 1800, None, 19.8, 3.1, 73, 0.0, 0.444, None),
+    ("E10", "E04 + line penalty lambda_line 1", 1500, None, 19.6, 5.5, 46, 1.8, 0.429, None),
+    ("E11", "E04 with 16 conditions per batch", 1500, None, 22.7, 3.3, 69, 0.9, 0.431, None),
+    ("default", "E04 at 6,000 steps (committed default, full run)", 6000, 12.7, 5.5, 4.2, 58.6, 2.7, 0.407, (2.1, 3.3)),  # noqa: E501
+    ("E12", "E04 at 16,000 steps", 16000, 35.5, 0.9, 2.9, 84.1, 15.5, 0.144, (6.4, 11.2)),
+    ("32k", "E04 at 32,000 steps (issue 11 text)", 32000, 64.0, 0.5, 2.2, 87.0, 24.5, 0.060, (15.5, 18.8)),  # noqa: E501
+]  # fmt: skip
+
+
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _file(data: dict, kind: str, path: str) -> dict:
+    return ((data.get(kind) or {}).get(path) or {}).get("data") or {}
+
+
+def parse_exp_show(entries: list[dict]) -> list[dict]:
+    """Registry rows from ``dvc exp show --json`` output: one per experiment that has its
+    metrics (the baseline commits themselves and failed runs are skipped)."""
+    rows = []
+    for base in entries:
+        base_params = _flatten(_file(base.get("data") or {}, "params", "params.yaml"))
+        for group in base.get("experiments") or []:
+            for rev in group.get("revs") or []:
+                data = rev.get("data") or {}
+                train = _file(data, "metrics", TRAIN)
+                if not train:
+                    continue
+                params = _flatten(_file(data, "params", "params.yaml"))
+                diff = {
+                    k: v
+                    for k, v in sorted(params.items())
+                    if base_params.get(k) != v and k not in IGNORED
+                }
+                times = _file(data, "metrics", TRAIN_TIMES)
+                test = (_file(data, "metrics", EVALUATE).get("splits") or {}).get("test") or {}
+                q = train.get("quality_test") or {}
+                rows.append(
+                    {
+                        "name": rev.get("name") or rev.get("rev", "")[:7],
+                        "rev": rev.get("rev"),
+                        "baseline": base.get("rev"),
+                        "source": "dvc exp",
+                        "params": diff,
+                        "steps": train.get("steps"),
+                        "minutes": (times.get("seconds") or train.get("seconds") or 0) / 60,
+                        "steps_per_second": times.get("steps_per_second"),
+                        "a_generated_any_pct": _pct(q.get("a/generated_any")),
+                        "b_median_cm": q.get("b/median_cm"),
+                        "b_under_5cm_pct": _pct(q.get("b/under_5cm")),
+                        "c_success_pct": _pct(q.get("c/success")),
+                        "d_line_colliding": q.get("d/line_colliding_fraction"),
+                        "test_success_pct": test.get("success_pct"),
+                        "test_collision_free_pct": test.get("collision_free_pct"),
+                        "test_reached_pct": test.get("reached_pct"),
+                    }
+                )
+    return rows
+
+
+def _pct(x) -> float | None:
+    return None if x is None else 100 * float(x)
+
+
+def merge(registry: list[dict], new: list[dict]) -> list[dict]:
+    """Registry rows plus the new ones; a row with the same experiment rev is replaced."""
+    by_rev = {r["rev"]: r for r in registry}
+    for row in new:
+        old = by_rev.get(row["rev"], {})
+        by_rev[row["rev"]] = {**row, "note": old.get("note", row.get("note", ""))}
+    return sorted(by_rev.values(), key=lambda r: (r["baseline"] or "", r["name"]))
+
+
+def _f(x, fmt: str = ".1f") -> str:
+    return "–" if x is None else format(x, fmt)
+
+
+def _diff_text(params: dict) -> str:
+    return ", ".join(f"`{k}={json.dumps(v)}`" for k, v in params.items()) or "(baseline params)"
+
+
+def render(rows: list[dict], figure: Path | None) -> str:
+    """``reports/experiments.md`` from the registry rows."""
+    out = [
+        "# Training experiments",
+        "",
+        "Generated by `python -m latentcgan.experiments.sweeps` (`make experiments-report`) from "
+        "`reports/experiments.json`, which collects every DVC experiment of the short evaluation "
+        "path (`dvc exp run -S … evaluate@full`). (a) colliding share of G(z, c) for uniform z; "
+        "(b) median flange reconstruction error of free region postures and the share under "
+        "5 cm; (c) straight-line success and (d) mean colliding fraction along the lines, on the "
+        "quick quality set (110 test conditions); *Table 1 test*: straight-line success on the "
+        "330 test queries (collision-free in brackets; both ends reached). Minutes and steps/s "
+        "are wall clock on the machine named in the note, with whatever else ran beside.",
+        "",
+        "| experiment | params (diff to its baseline commit) | steps | minutes | steps/s | (a) % | "
+        "(b) cm / < 5 cm % | (c) % | (d) | Table 1 test % (free) | reached % | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        t1 = f"{_f(r['test_success_pct'])} ({_f(r['test_collision_free_pct'])})"
+        out.append(
+            f"| {r['name']} (`{(r['baseline'] or '')[:7]}`) | {_diff_text(r['params'])} | "
+            f"{r['steps']} | {_f(r['minutes'])} | {_f(r['steps_per_second'], '.2f')} | "
+            f"{_f(r['a_generated_any_pct'])} | {_f(r['b_median_cm'])} / "
+            f"{_f(r['b_under_5cm_pct'])} | {_f(r['c_success_pct'])} | "
+            f"{_f(r['d_line_colliding'], '.3f')} | {t1} | {_f(r['test_reached_pct'])} | "
+            f"{r.get('note', '')} |"
+        )
+    if not rows:
+        out.append("| (none yet) | | | | | | | | | | | |")
+    out += [
+        "",
+        "## The scaling curve",
+        "",
+        "The committed configuration (E04) at growing step counts: rows of the earlier runner "
+        "below and every registry row whose only params change is `train.steps`.",
+        "",
+    ]
+    if figure is not None:
+        out += [f"![scaling](figures/{figure.name})", ""]
+    out += [
+        "## Earlier runner (issue 3 and issue 11 text; not rerunnable from here)",
+        "",
+        "Measured by hand-written runners before this harness existed; E00–E11 at 1,500–1,800 "
+        "steps, two runs at a time on this machine. Kept so the table of what was tried is "
+        "whole.",
+        "",
+        "| # | configuration | steps | minutes | (a) % | (b) cm / < 5 cm % | (c) % | (d) | "
+        "Table 1 test % (free) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, conf, steps, minutes, a, b, b5, c, d, t1 in EARLIER:
+        t1s = f"{t1[0]:.1f} ({t1[1]:.1f})" if t1 else "–"
+        out.append(
+            f"| {name} | {conf} | {steps} | {_f(minutes)} | {a:.1f} | {b:.1f} / {b5:.0f} | "
+            f"{c:.1f} | {d:.3f} | {t1s} |"
+        )
+    return "\n".join(out) + "\n"
+
+
+def scaling_points(rows: list[dict]) -> list[tuple[int, float | None, float, float, float | None]]:
+    """(steps, minutes, (c) %, (d), Table 1 test %) of the E04 configuration at each step count:
+    the earlier runner's full-length rows and registry rows that change only train.steps."""
+    pts = [
+        (steps, minutes, c, d, t1[0] if t1 else None)
+        for name, _, steps, minutes, _, _, _, c, d, t1 in EARLIER
+        if name in ("default", "E12", "32k")
+    ]
+    for r in rows:
+        if set(r["params"]) <= {"train.steps"} and r["c_success_pct"] is not None:
+            pts.append(
+                (r["steps"], r["minutes"], r["c_success_pct"], r["d_line_colliding"],
+                 r["test_success_pct"])
+            )  # fmt: skip
+    return sorted(pts)
+
+
+def plot_scaling(rows: list[dict], path: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = scaling_points(rows)
+    if not pts:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, xi, label in ((axes[0], 0, "training steps"), (axes[1], 1, "wall time (min)")):
+        xs = [p[xi] for p in pts if p[xi] is not None]
+        sel = [p for p in pts if p[xi] is not None]
+        ax.plot(xs, [p[2] for p in sel], "o-", label="(c) quick straight-line success %")
+        ax.plot(xs, [p[4] if p[4] is not None else float("nan") for p in sel], "s-",
+                label="Table 1 test success %")  # fmt: skip
+        ax.plot(xs, [100 * p[3] for p in sel], "^--", label="(d) colliding along lines × 100")
+        ax.axhline(40, color="grey", lw=0.8, ls=":", label="issue 11 target (40 %)")
+        ax.set_xscale("log")
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("E04 configuration against training budget (2-core CPU)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    return path
+
+
+def exp_show(dvc: str = "dvc") -> list[dict]:
+    """``dvc exp show --json -A`` parsed (every commit's experiments)."""
+    out = subprocess.run(
+        [dvc, "exp", "show", "--json", "-A"], check=True, capture_output=True, text=True
+    ).stdout
+    return json.loads(out or "[]")
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(
+        prog="python -m latentcgan.experiments.sweeps",
+        description="Add the finished DVC experiments to reports/experiments.json and write "
+        "reports/experiments.md and reports/figures/scaling.png.",
+    )
+    ap.add_argument("--dvc", default="dvc", help="dvc executable")
+    ap.add_argument("--no-collect", action="store_true", help="only re-render from the registry")
+    args = ap.parse_args(argv)
+    registry = json.loads(REGISTRY.read_text()) if REGISTRY.is_file() else []
+    if not args.no_collect:
+        registry = merge(registry, parse_exp_show(exp_show(args.dvc)))
+    write_json(REGISTRY, registry)
+    fig = plot_scaling(registry, FIGURE)
+    write_text(REPORT, render(registry, fig))
+    print(f"{len(registry)} experiments -> {REPORT}, {REGISTRY}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
