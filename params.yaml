@@ -59,6 +59,18 @@ train:
   lambda_line: 0.0
   lambda_map_final: null
   col_warmup_steps: 0
+  # Issue-11 extensions (config.TrainParams), off: the line-penalty curriculum and real-checker
+  # hard negatives (learning/hard_negatives.py); reports/experiments.md has what they gave.
+  line_start_step: 0
+  line_ramp_steps: 0
+  line_encoder_grad: false
+  hardneg_every: 0
+  hardneg_pairs: 8
+  hardneg_points: 32
+  hardneg_buffer: 512
+  hardneg_fraction: 0.25
+  lambda_hardneg_d: 1.0
+  lambda_hardneg_g: 1.0
   seed: 0
   validate_every: 1000
   validation_conditions: 8
