@@ -35,6 +35,7 @@ stages:
       deps:
         - pipeline/train.py
         - src/latentcgan/learning/train.py
+        - src/latentcgan/learning/hard_negatives.py
         - src/latentcgan/hardware.py
         - src/latentcgan/learning/models.py
         - src/latentcgan/learning/losses.py
@@ -45,6 +46,7 @@ stages:
         - src/latentcgan/world/dataset.py
         - data/dataset
         - data/conditions.npz
+        - data/path_targets.npz
       params:
         - model
         - train
@@ -72,6 +74,25 @@ stages:
       - data/queries.npz
     metrics:
       - metrics/queries.json:
+          cache: false
+      - metrics/timings/queries.json:
+          cache: false
+  path_targets:
+    # Issue 11, path distillation: targets for train.lambda_path (unused while it is 0).
+    cmd: PYTHONPATH=src python pipeline/path_targets.py
+    deps:
+      - pipeline/path_targets.py
+      - src/latentcgan/planning/bezier.py
+      - src/latentcgan/world/queries.py
+      - src/latentcgan/world/regions.py
+      - src/latentcgan/world/scene.py
+      - src/latentcgan/world/conditions.py
+    params:
+      - path_targets
+    outs:
+      - data/path_targets.npz
+    metrics:
+      - metrics/path_targets.json:
           cache: false
   evaluate:
     foreach: [full, no_map, no_col]

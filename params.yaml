@@ -71,6 +71,9 @@ train:
   hardneg_fraction: 0.25
   lambda_hardneg_d: 1.0
   lambda_hardneg_g: 1.0
+  lambda_path: 0.0
+  path_batch: 64
+  path_end_weight: 10.0
   seed: 0
   validate_every: 1000
   validation_conditions: 8
@@ -79,6 +82,16 @@ train:
   quality_conditions: 110
   threads: 1
   device: cpu
+# Path-distillation targets (config.PathTargetsParams; issue 11): shortest free of 64 random
+# joint-space Bezier curves for 6 x 3 region-to-region queries per training condition.
+path_targets:
+  per_condition: 6
+  rounds: 3
+  seed: 100
+  candidates: 64
+  steps: 200
+  points: 17
+  max_conditions: null
 queries:
   per_condition: 3
   seed: 0

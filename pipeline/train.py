@@ -18,5 +18,6 @@ if __name__ == "__main__":
         out_model=f"models/{variant}/model.pt",
         log_dir=f"logs/train/{variant}",
         checkpoint=f"checkpoints/{variant}/resume.pt",
+        path_targets=load_npz("data/path_targets.npz"),
     )
     write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])

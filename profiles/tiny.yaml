@@ -20,6 +20,12 @@ train:
   quality_conditions: 2
 queries:
   max_conditions: 2
+path_targets:
+  max_conditions: 2
+  rounds: 1
+  candidates: 8
+  steps: 40
+  points: 5
 evaluate:
   rerun_episodes: 2
 optimize:

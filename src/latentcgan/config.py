@@ -173,6 +173,13 @@ class TrainParams:
     """Hard negatives: factor on the L_col switch weight of the buffer's postures in D's loss."""
     lambda_hardneg_g: float = 1.0
     """Hard negatives: weight of G's GAN term -log D(G(z_hard, c)) on the buffer's codes."""
+    lambda_path: float = 0.0
+    """Extension (path distillation): weight of L_path = mean ||G(E(s) + t(E(g) - E(s))) -
+    target(t)||^2 (scaled joints) over the ``path_targets`` curves; gradients into G and E."""
+    path_batch: int = 64
+    """Path distillation: target curves per step (drawn from the batch's conditions)."""
+    path_end_weight: float = 10.0
+    """Path distillation: weight of the two end points (t = 0, 1) against 1 for the interior."""
     seed: int = 0
     """Seed of the weights, the batches and z."""
     validate_every: int = 1000
@@ -208,6 +215,7 @@ class TrainParams:
             "hardneg_pairs": self.hardneg_pairs,
             "hardneg_points": self.hardneg_points,
             "hardneg_buffer": self.hardneg_buffer,
+            "path_batch": self.path_batch,
         }
         for key, value in positive.items():
             if value < 1:
@@ -227,7 +235,7 @@ class TrainParams:
         for key in ("line_start_step", "line_ramp_steps", "hardneg_every"):
             if getattr(self, key) < 0:
                 raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
-        for key in ("lambda_hardneg_d", "lambda_hardneg_g"):
+        for key in ("lambda_hardneg_d", "lambda_hardneg_g", "lambda_path", "path_end_weight"):
             if getattr(self, key) < 0:
                 raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
         for key in ("region_fraction", "line_fraction", "hardneg_fraction"):
@@ -237,6 +245,44 @@ class TrainParams:
                 )
         if len(self.betas) != 2:
             raise InputError(f"params key train.betas: expected two numbers, got {self.betas}")
+
+
+@dataclass(frozen=True)
+class PathTargetsParams:
+    """Extension (issue 11, path distillation): the ``path_targets`` stage. Region-to-region
+    queries on the training conditions, each answered by the shortest free of ``candidates``
+    random quadratic Bézier curves in joint space (``planning/bezier.py``); the train stage pulls
+    G's latent lines towards them when ``train.lambda_path`` > 0."""
+
+    per_condition: int = 6
+    """Queries per training condition and round (distinct region pairs, at most 6)."""
+    rounds: int = 3
+    """Rounds of queries, seeded ``seed + round`` (so per_condition x rounds per condition)."""
+    seed: int = 100
+    """Seed of the queries and curves (differs from the queries stage's, so Table 1's train
+    queries are not the targets)."""
+    candidates: int = 64
+    """Curves per query: the straight line and candidates - 1 random control points."""
+    steps: int = 200
+    """Postures per curve (all checked, as in Table 1)."""
+    points: int = 17
+    """Target postures kept per curve, evenly in the curve parameter, ends included."""
+    max_conditions: int | None = None
+    """Only the first n training conditions (tiny profile); None = all 138."""
+
+    def validate(self) -> None:
+        if not 1 <= self.per_condition <= 6:
+            raise InputError(
+                f"params key path_targets.per_condition: expected 1..6, got {self.per_condition}"
+            )
+        for key in ("rounds", "candidates"):
+            if getattr(self, key) < 1:
+                raise InputError(f"params key path_targets.{key}: expected >= 1")
+        if self.points < 2 or self.steps < self.points:
+            raise InputError(
+                "params key path_targets.points: expected 2 <= points <= steps, "
+                f"got points {self.points}, steps {self.steps}"
+            )
 
 
 @dataclass(frozen=True)

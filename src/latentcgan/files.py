@@ -91,8 +91,9 @@ TIMINGS_DIR = Path("metrics/timings")
 
 def split_wall_clock(metrics: dict, wall_clock: list[str]) -> tuple[dict, dict]:
     """Split ``metrics`` into (deterministic, wall-clock) dicts. ``wall_clock`` lists key paths
-    such as ``"seconds"`` or ``"rows/*/seconds"`` (``*`` = every key at that level); the
-    wall-clock dict keeps the same nesting. ``metrics`` itself is not changed."""
+    such as ``"seconds"`` or ``"rows.*.seconds"`` (``.`` between levels, ``*`` = every key at
+    that level; keys may contain ``/``); the wall-clock dict keeps the same nesting.
+    ``metrics`` itself is not changed."""
 
     def take(src: dict, parts: list[str], out: dict) -> None:
         keys = list(src) if parts[0] == "*" else [parts[0]]
@@ -109,7 +110,7 @@ def split_wall_clock(metrics: dict, wall_clock: list[str]) -> tuple[dict, dict]:
     rest = json.loads(json.dumps(metrics, default=_json_default))
     timings: dict = {}
     for path in wall_clock:
-        take(rest, path.split("/"), timings)
+        take(rest, path.split("."), timings)
     return rest, timings
 
 

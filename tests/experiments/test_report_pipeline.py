@@ -32,7 +32,11 @@ def test_whole_tiny_pipeline_and_report(repo_copy):
     for name in FIGURES:
         png = repo_copy / "reports/figures" / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
-        assert f"figures/{name}.png" in report
+        # wall-clock figures are shown in timings.md, the others in REPORT.md
+        assert f"figures/{name}.png" in (timings if name == "table3_times" else report)
+    assert "figures/timing_growth.png" in timings
+    for key in ("toppra_ms_mean", "planning_ms_mean", "steps_per_second", "seconds"):
+        assert key not in report, key
     # everything is up to date right after the run
     status = run_in(repo_copy, [str(BIN / "dvc"), "status"]).stdout
     assert "up to date" in status, status

@@ -138,3 +138,46 @@ def test_extension_params_are_validated():
         TrainParams(hardneg_every=-1).validate()
     with pytest.raises(InputError, match="train.hardneg_points"):
         TrainParams(hardneg_points=0).validate()
+
+
+def _tiny_targets():
+    from latentcgan.config import PathTargetsParams
+    from latentcgan.planning.bezier import distillation_targets
+
+    params = PathTargetsParams(max_conditions=2, rounds=1, candidates=16, steps=40, points=5)
+    return distillation_targets(params)
+
+
+def test_path_targets_are_free_curves_between_the_query_ends():
+    arrays, metrics = _tiny_targets()
+    n = len(arrays["condition_index"])
+    assert metrics["queries"] == 12 and metrics["targets"] == n > 0
+    assert np.allclose(arrays["targets"][:, 0], arrays["start"])
+    assert np.allclose(arrays["targets"][:, -1], arrays["goal"])
+    scene = Scene()
+    from latentcgan.world.conditions import grid
+
+    by_index = {g.index: g for g in grid()}
+    for i in range(n):
+        scene.set_condition(by_index[int(arrays["condition_index"][i])].condition)
+        assert not scene.collides(arrays["targets"][i]).any()
+
+
+def test_path_distillation_trains_and_pulls_lines_to_the_targets(tiny_data, tmp_path):
+    ds, depth = tiny_data
+    arrays, _ = _tiny_targets()
+    # one (reused) target curve for every training condition of the dataset: tests the mechanism
+    pick = np.arange(len(ds.condition_index)) % len(arrays["condition_index"])
+    arrays = {k: v[pick] for k, v in arrays.items()}
+    arrays["condition_index"] = np.asarray(ds.condition_index)
+    p = dataclasses.replace(PARAMS, lambda_path=10.0, path_batch=16, steps=12)
+    data = T.prepare_data(ds, depth, arrays)
+    batch = T.sample_batch(data, p, torch.Generator().manual_seed(0))
+    assert batch.path_target is not None and batch.path_target.shape[1:] == (5, 6)
+    state = T.init_state(MODEL, p, data.depth)
+    first = T.train_step(state, batch, p)["loss/path"]
+    for _ in range(30):
+        last = T.train_step(state, batch, p)["loss/path"]
+    assert last < first  # the term is optimised
+    with pytest.raises(InputError, match="lambda_path"):
+        T.train(MODEL, p, "full", ds, depth, tmp_path / "m.pt", None, tmp_path / "ck.pt")

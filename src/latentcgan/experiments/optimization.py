@@ -229,7 +229,7 @@ def _pct(x: float | None) -> str:
 
 
 #: The wall-clock keys of ``metrics/optimize.json`` (they go to ``metrics/timings/optimize.json``).
-OPTIMIZE_WALL_CLOCK = ["machine", "rows/*/seconds", "rows/*/seconds_per_path"]
+OPTIMIZE_WALL_CLOCK = ["machine", "rows.*.seconds", "rows.*.seconds_per_path"]
 
 
 def table2_markdown(metrics: dict, params: OptimizeParams) -> str:

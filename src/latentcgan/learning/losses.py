@@ -156,3 +156,18 @@ def hard_negative_g_loss(
     averaged over the ``valid`` (B,) slots."""
     loss = (valid * F.softplus(-logit)).sum() / valid.sum().clamp(min=1.0)
     return loss, {"loss/hardneg_g": _f(loss)}
+
+
+def path_loss(
+    theta_line: torch.Tensor, target: torch.Tensor, point_weight: torch.Tensor
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Extension (path distillation): G's straight latent line (M, P, 6) against the target
+    curves (M, P, 6) at the same parameters, scaled joints; ``point_weight`` (P,) weights the
+    points (ends heavier). Returns the weighted mean of the squared distances."""
+    per = ((theta_line - target) ** 2).sum(dim=2)  # (M, P)
+    loss = (per * point_weight).sum(dim=1).mean() / point_weight.sum()
+    return loss, {
+        "loss/path": _f(loss),
+        "train/path_rms": _f(per.mean().sqrt()),
+        "train/path_end_rms": _f(torch.cat([per[:, 0], per[:, -1]]).mean().sqrt()),
+    }

@@ -47,7 +47,7 @@ from latentcgan.learning.quality import build_quality_set, evaluate_quality
 from latentcgan.world.conditions import conditions
 from latentcgan.world.dataset import Dataset
 from latentcgan.world.regions import region_boxes
-from latentcgan.world.scene import Condition, Scene
+from latentcgan.world.scene import Condition, Scene, scale_joints
 
 VARIANTS = ("full", "no_map", "no_col")
 #: Start/goal postures keep this distance to the shelf and the floor (paper: 5 cm).
@@ -87,6 +87,12 @@ class TrainingData:
     endpoints: tuple[torch.Tensor, torch.Tensor]  # free, flange in a box, >= 5 cm clearance
     fingerprint: str
     condition_of: list[Condition] = field(default_factory=list)  # (C,) shelf of each column
+    # extension (path distillation): target curves, scaled, and their per-column pools
+    path_start: torch.Tensor | None = None  # (P, 6)
+    path_goal: torch.Tensor | None = None  # (P, 6)
+    path_target: torch.Tensor | None = None  # (P, points, 6)
+    paths: tuple[torch.Tensor, torch.Tensor] | None = None
+    path_has: torch.Tensor | None = None  # (C,) bool: the column has targets
 
 
 def _pools(mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -103,8 +109,11 @@ def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     return np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=-1)
 
 
-def prepare_data(dataset: Dataset, depth_table: np.ndarray) -> TrainingData:
-    """Tensors and index pools from the dataset and the (495, 60, 80) depth table."""
+def prepare_data(
+    dataset: Dataset, depth_table: np.ndarray, path_targets: dict | None = None
+) -> TrainingData:
+    """Tensors and index pools from the dataset and the (495, 60, 80) depth table (and the
+    ``data/path_targets.npz`` arrays for path distillation, if given)."""
     grid = {g.index: g for g in conditions("train")}
     missing = [int(i) for i in dataset.condition_index if int(i) not in grid]
     if missing:
@@ -127,7 +136,25 @@ def prepare_data(dataset: Dataset, depth_table: np.ndarray) -> TrainingData:
     h = hashlib.sha256()
     for arr in (dataset.joints_scaled, dataset.clearance, dataset.shelf_collision, depth.numpy()):
         h.update(np.ascontiguousarray(arr).tobytes())
+    if path_targets is not None:
+        for key in ("condition_index", "start", "goal", "targets"):
+            h.update(np.ascontiguousarray(path_targets[key]).tobytes())
+    paths = {}
+    if path_targets is not None:
+        column = {int(ci): col for col, ci in enumerate(dataset.condition_index)}
+        cols = np.array([column.get(int(ci), -1) for ci in path_targets["condition_index"]])
+        member = np.zeros((len(cols), len(column)), dtype=bool)
+        member[np.flatnonzero(cols >= 0), cols[cols >= 0]] = True
+        f32 = lambda a: torch.from_numpy(np.asarray(scale_joints(a), np.float32))  # noqa: E731
+        paths = {
+            "path_start": f32(path_targets["start"]),
+            "path_goal": f32(path_targets["goal"]),
+            "path_target": f32(path_targets["targets"]),
+            "paths": _pools(member),
+            "path_has": torch.from_numpy(member.any(axis=0)),
+        }
     return TrainingData(
+        **paths,
         x=torch.from_numpy(np.asarray(dataset.joints_scaled, np.float32)),
         depth=depth,
         clearance=torch.from_numpy(np.asarray(dataset.clearance, np.float32)),
@@ -160,6 +187,11 @@ class Batch:
     line_a: torch.Tensor  # (L, 6) scaled endpoint postures of the line points
     line_b: torch.Tensor
     line_t: torch.Tensor  # (L, 1)
+    # extension (path distillation), None when off
+    path_start: torch.Tensor | None = None  # (M, 6) scaled
+    path_goal: torch.Tensor | None = None  # (M, 6)
+    path_target: torch.Tensor | None = None  # (M, points, 6)
+    path_index: torch.Tensor | None = None  # (M,) into K
 
 
 def sample_batch(
@@ -197,9 +229,22 @@ def sample_batch(
         line_b=data.x[bb],
         line_t=t,
     )
+    if params.lambda_path > 0 and data.paths is not None:
+        m = min(params.path_batch, b)
+        c_path = c_of[:m]
+        keep = data.path_has[c_path]  # conditions without a target curve are left out
+        pick = _draw(data.paths, c_path, gen)[keep]
+        batch.path_start = data.path_start[pick]
+        batch.path_goal = data.path_goal[pick]
+        batch.path_target = data.path_target[pick]
+        batch.path_index = index[:m][keep]
     if str(device) == "cpu":
         return batch
-    return Batch(**{f.name: getattr(batch, f.name).to(device) for f in dataclasses.fields(batch)})
+    moved = {}
+    for f in dataclasses.fields(batch):
+        value = getattr(batch, f.name)
+        moved[f.name] = None if value is None else value.to(device)
+    return Batch(**moved)
 
 
 # --------------------------------------------------------------------------------------- state
@@ -422,6 +467,19 @@ def train_step(
         )
         metrics.update(m)
         total = total + lam_map * l_map
+    if params.lambda_path > 0 and batch.path_target is not None and len(batch.path_index):
+        m, points = batch.path_target.shape[:2]
+        pidx = batch.path_index
+        z_s = e.forward_features(batch.path_start, gates_e, pidx)
+        z_g = e.forward_features(batch.path_goal, gates_e, pidx)
+        t = torch.linspace(0.0, 1.0, points, device=z_s.device)[None, :, None]
+        z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
+        theta_line = g.forward_features(z_line, gates_g, pidx.repeat_interleave(points))
+        w = torch.ones(points, device=z_s.device)
+        w[0] = w[-1] = params.path_end_weight
+        l_path, m_path = losses.path_loss(theta_line.reshape(m, points, 6), batch.path_target, w)
+        metrics.update(m_path)
+        total = total + params.lambda_path * l_path
     if hard is not None:
         fake_h = g.forward_features(hard[1], gates_g, hard[0])
         l_hg, m = losses.hard_negative_g_loss(
@@ -541,16 +599,20 @@ def train(
     checkpoint: str | Path,
     *,
     stop_after: int | None = None,
+    path_targets: dict | None = None,
 ) -> dict:
     """Train one variant; write the model, DVCLive logs and resume checkpoints; return metrics.
 
     ``stop_after`` ends the run after that many steps *of this call* as if it were killed right
-    after a checkpoint (tests of resume).
+    after a checkpoint (tests of resume). ``path_targets``: the ``data/path_targets.npz`` arrays,
+    used when ``lambda_path`` > 0.
     """
     torch.set_num_threads(params.threads)
     params = variant_params(params, variant)
     device = resolve_device(params.device, "train.device")
-    data = prepare_data(dataset, depth_table)
+    if params.lambda_path > 0 and path_targets is None:
+        raise InputError("params key train.lambda_path > 0 needs data/path_targets.npz")
+    data = prepare_data(dataset, depth_table, path_targets if params.lambda_path > 0 else None)
     # the device is not part of the fingerprint: a run may resume on another device
     fp = _fingerprint(
         model_params, dataclasses.replace(params, device="cpu"), variant, data.fingerprint
