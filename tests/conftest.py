@@ -81,3 +81,17 @@ def run_in(cwd: Path, cmd: list[str], timeout: float = 900) -> subprocess.Comple
 def repo_copy(tmp_path):
     """A tiny-profile copy of the repository, ready for `dvc repro`."""
     return copy_repo(tmp_path / "repo")
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    """(dataset of 200 postures labelled for the training conditions, (495, 60, 80) depth)."""
+    import numpy as np
+
+    from latentcgan.config import CollectParams
+    from latentcgan.world.dataset import collect, load_dataset
+
+    out = tmp_path_factory.mktemp("dataset")
+    collect(CollectParams(n_postures=200, seed=3, workers=1, shard_size=200, chunk_size=200), out)
+    depth = np.random.default_rng(0).random((495, 60, 80)).astype(np.float32)
+    return load_dataset(out), depth

@@ -122,3 +122,16 @@ def write_metrics(path: str | os.PathLike, metrics: dict, wall_clock: list[str])
     path = Path(path)
     write_json(path, rest)
     write_json(TIMINGS_DIR / path.relative_to("metrics"), timings)
+
+
+def save_png(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
+    """Write a matplotlib figure as PNG atomically, without the matplotlib version in its
+    metadata (so figures are byte-stable across patch releases), close it, return the path."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None})
+    plt.close(fig)
+    return path

@@ -7,12 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from latentcgan.config import CollectParams, ModelParams, TrainParams
+from latentcgan.config import ModelParams, TrainParams
 from latentcgan.errors import InputError
 from latentcgan.learning import hard_negatives as H
 from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
-from latentcgan.world.dataset import collect, load_dataset
 from latentcgan.world.scene import Scene, unscale_joints
 
 MODEL = ModelParams(trunk=(16,) * 7, conv_channels=(2, 2, 2, 2, 2), obs_width=16)
@@ -41,14 +40,6 @@ GOLDEN = [
     4959.938919795895,
     5442.277136574281,
 ]
-
-
-@pytest.fixture(scope="module")
-def tiny_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dataset")
-    collect(CollectParams(n_postures=200, seed=3, workers=1, shard_size=200, chunk_size=200), out)
-    depth = np.random.default_rng(0).random((495, 60, 80)).astype(np.float32)
-    return load_dataset(out), depth
 
 
 def _weights(path) -> list[float]:

@@ -8,12 +8,11 @@ import pytest
 import torch
 from conftest import BIN, run_in
 
-from latentcgan.config import CollectParams, ModelParams, TrainParams
+from latentcgan.config import ModelParams, TrainParams
 from latentcgan.errors import InputError
 from latentcgan.learning import losses
 from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
-from latentcgan.world.dataset import collect, load_dataset
 
 MODEL = ModelParams(trunk=(16,) * 7, conv_channels=(2, 2, 2, 2, 2), obs_width=16)
 PARAMS = TrainParams(
@@ -30,14 +29,6 @@ PARAMS = TrainParams(
     line_fraction=0.25,
     lambda_line=1.0,
 )
-
-
-@pytest.fixture(scope="module")
-def tiny_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dataset")
-    collect(CollectParams(n_postures=200, seed=3, workers=1, shard_size=200, chunk_size=200), out)
-    depth = np.random.default_rng(0).random((495, 60, 80)).astype(np.float32)
-    return load_dataset(out), depth
 
 
 def test_variant_params():

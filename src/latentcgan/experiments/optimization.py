@@ -32,7 +32,7 @@ from latentcgan.planning.latent import (
     optimize_latent_paths,
 )
 from latentcgan.planning.repair import segment_collisions
-from latentcgan.recording.episodes import EpisodeLogger, RecordType
+from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType
 from latentcgan.world.queries import Queries
 from latentcgan.world.scene import Condition, Scene
 
@@ -322,7 +322,7 @@ def plot_profiles(path, sets: list[PathSet], query: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from latentcgan.files import atomic_path
+    from latentcgan.files import save_png
 
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     for s in sets:
@@ -339,12 +339,9 @@ def plot_profiles(path, sets: list[PathSet], query: int) -> None:
     axes[-1].set_xlabel("waypoint")
     fig.suptitle(f"Test query {query}: before and after optimisation")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save_png(fig, path)
 
 
-_PATH = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
 EPISODE_TYPES = (
     RecordType(
         "/optimize/path",
@@ -361,7 +358,7 @@ EPISODE_TYPES = (
                 "a": {"type": "number"},
                 "j": {"type": "number"},
                 "dense_free": {"type": "boolean"},
-                "joint_path": {**_PATH, "description": "radians"},
+                "joint_path": {**PATH, "description": "radians"},
             },
         },
     ),

@@ -24,13 +24,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from latentcgan.experiments.evaluation import PAPER_TABLE1, VARIANTS  # noqa: E402
-from latentcgan.files import atomic_path, write_text  # noqa: E402
+from latentcgan.files import save_png, write_text  # noqa: E402
 
 FIGURES = Path("reports/figures")
 SPLIT_LABELS = {"train": "train", "test": "test", "unused": "held-out"}
 VARIANT_LABELS = {"full": "full", "no_map": "w/o L_map", "no_col": "w/o L_col"}
-#: PNG metadata without the matplotlib version, so figures are byte-stable across patch releases
-PNG_METADATA = {"Software": None}
 
 
 def _load(path: Path) -> dict | None:
@@ -41,11 +39,7 @@ def _load(path: Path) -> dict | None:
 
 
 def _save(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, metadata=PNG_METADATA)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def _demote(markdown: str) -> str:

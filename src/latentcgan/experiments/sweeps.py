@@ -25,7 +25,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from latentcgan.files import atomic_path, write_json, write_text
+from latentcgan.files import save_png, write_json, write_text
 
 REGISTRY = Path("reports/experiments.json")
 REPORT = Path("reports/experiments.md")
@@ -240,11 +240,7 @@ def plot_scaling(rows: list[dict], path: Path) -> Path | None:
     axes[0].legend(fontsize=8)
     fig.suptitle("E04 configuration against training budget (2-core CPU)")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def exp_show(dvc: str = "dvc") -> list[dict]:

@@ -42,7 +42,7 @@ from latentcgan.planning.latent import (
     latent_line,
 )
 from latentcgan.planning.repair import cag_repair, plan_ompl, segment_collisions
-from latentcgan.recording.episodes import EpisodeLogger, RecordType
+from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType
 from latentcgan.world.queries import Queries
 from latentcgan.world.scene import Condition, Scene
 
@@ -422,7 +422,7 @@ def plot_growth(path, rows: list[dict], machine: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from latentcgan.files import atomic_path
+    from latentcgan.files import save_png
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     slopes = growth_slopes(rows)
@@ -441,9 +441,7 @@ def plot_growth(path, rows: list[dict], machine: str) -> None:
     ax.legend(fontsize=8)
     fig.text(0.01, 0.01, machine, fontsize=6)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save_png(fig, path)
 
 
 def _cell_time(b: dict) -> str:
@@ -555,7 +553,6 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-_PATH = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
 EPISODE_TYPES = (
     RecordType(
         "/timing/trial",
@@ -574,7 +571,7 @@ EPISODE_TYPES = (
                 "time_ms": {"type": "number"},
                 "checks": {"type": "integer"},
                 "length_m": {"type": ["number", "null"]},
-                "joint_path": {**_PATH, "description": "radians; empty when none"},
+                "joint_path": {**PATH, "description": "radians; empty when none"},
                 "detail": {"type": "object"},
             },
         },

@@ -60,6 +60,8 @@ def array_schema(item: dict, description: str = "") -> dict:
 
 
 VECTOR = {"type": "array", "items": {"type": "number"}}
+#: JSON schema of a path (T, 6) of postures or codes.
+PATH = {"type": "array", "items": VECTOR}
 
 
 def to_jsonable(value):
