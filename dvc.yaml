@@ -51,7 +51,9 @@ stages:
         - model
         - train
       outs:
-        - models/${item}/model.pt
+        # committed to git (cache: false, < 1 MB each), so a fresh clone can plan at once
+        - models/${item}/model.pt:
+            cache: false
         # persist: an interrupted run resumes (checkpoints/) and its DVCLive curves continue
         - logs/train/${item}:
             persist: true
