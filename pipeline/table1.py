@@ -3,13 +3,11 @@
 import json
 from pathlib import Path
 
-from latentcgan.experiments.evaluation import VARIANTS, table1_markdown
+from latentcgan.experiments.evaluation import table1_markdown
 from latentcgan.files import write_text
 
 if __name__ == "__main__":
     metrics = {
-        v: json.loads(Path(f"metrics/evaluate/{v}.json").read_text())
-        for v in VARIANTS
-        if Path(f"metrics/evaluate/{v}.json").is_file()
+        p.stem: json.loads(p.read_text()) for p in sorted(Path("metrics/evaluate").glob("*.json"))
     }
     write_text("reports/table1.md", table1_markdown(metrics))

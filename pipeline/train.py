@@ -2,7 +2,7 @@
 
 import sys
 
-from latentcgan.config import ModelParams, TrainParams, load_section
+from latentcgan.config import ModelParams, TrainParams, load_section, load_variants
 from latentcgan.files import load_npz, write_metrics
 from latentcgan.learning.train import train
 from latentcgan.world.dataset import load_dataset
@@ -19,5 +19,6 @@ if __name__ == "__main__":
         log_dir=f"logs/train/{variant}",
         checkpoint=f"checkpoints/{variant}/resume.pt",
         path_targets=load_npz("data/path_targets.npz"),
+        extensions=load_variants(),
     )
     write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])

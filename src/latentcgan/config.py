@@ -621,6 +621,22 @@ def load_section(section: str, cls, path: str | Path = PARAMS_FILE):
     return from_mapping(cls, section, raw[section])
 
 
+def load_variants(path: str | Path = PARAMS_FILE) -> dict[str, dict]:
+    """The ``variants`` section: extension variant name -> overrides of the ``train`` section
+    (each checked by building the TrainParams it gives); {} when the section is absent."""
+    raw = load_raw(path).get("variants") or {}
+    if not isinstance(raw, dict):
+        raise InputError(f"params section 'variants': expected a mapping, got {raw!r}")
+    base = load_raw(path).get("train") or {}
+    for name, overrides in raw.items():
+        if name in ("full", "no_map", "no_col") or not isinstance(overrides, dict):
+            raise InputError(
+                f"params key variants.{name}: expected a new variant name mapped to train overrides"
+            )
+        from_mapping(TrainParams, f"variants.{name}", {**base, **overrides})
+    return raw
+
+
 def to_dict(obj) -> dict:
     """A params dataclass as a plain dict (tuples as lists), e.g. to store in a checkpoint."""
 

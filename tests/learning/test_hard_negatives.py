@@ -172,3 +172,22 @@ def test_path_distillation_trains_and_pulls_lines_to_the_targets(tiny_data, tmp_
     assert last < first  # the term is optimised
     with pytest.raises(InputError, match="lambda_path"):
         T.train(MODEL, p, "full", ds, depth, tmp_path / "m.pt", None, tmp_path / "ck.pt")
+
+
+def test_extension_variants_are_full_plus_their_overrides(tmp_path):
+    p = TrainParams(steps=100, ablation_steps=40)
+    ext = {"full_pathdistill": {"lambda_path": 100.0}}
+    v = T.variant_params(p, "full_pathdistill", ext)
+    assert v == dataclasses.replace(p, lambda_path=100.0) and v.steps == 100
+    with pytest.raises(InputError, match="full_pathdistill"):
+        T.variant_params(p, "nope", ext)
+    from latentcgan.config import load_variants
+
+    f = tmp_path / "params.yaml"
+    f.write_text("train: {steps: 10}\nvariants:\n  x: {lambda_path: 1.0}\n")
+    assert load_variants(f) == {"x": {"lambda_path": 1.0}}
+    f.write_text("train: {steps: 10}\nvariants:\n  x: {no_such_key: 1}\n")
+    with pytest.raises(InputError, match="no_such_key"):
+        load_variants(f)
+    f.write_text("train: {steps: 10}\n")
+    assert load_variants(f) == {}

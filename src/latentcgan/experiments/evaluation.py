@@ -43,6 +43,25 @@ PAPER_TABLE1 = {
 }
 PAPER_WRONG_CONDITION_DROP = -18.5
 VARIANTS = ("full", "no_map", "no_col")
+#: Table 1 labels; variants beyond the paper's (``variants`` in params.yaml) are labelled here
+#: or by their name.
+LABELS = {
+    "full": "full",
+    "no_map": "w/o L_map",
+    "no_col": "w/o L_col",
+    "full_pathdistill": "full + path distillation",
+    "full_hardneg": "full + hard negatives",
+}
+
+
+def ordered_variants(names) -> list[str]:
+    """The paper's variants in its order, then any others (extensions) sorted by name."""
+    names = set(names)
+    return [v for v in VARIANTS if v in names] + sorted(names - set(VARIANTS))
+
+
+def variant_label(variant: str) -> str:
+    return LABELS.get(variant, variant)
 
 
 class LatentPlanner(Protocol):
@@ -425,7 +444,6 @@ def rerun_sample(episodes: list[Episode], n: int) -> list[Episode]:
 
 
 # --- reports/table1.md: the paper's Table 1 and wrong-condition figure beside ours -------------
-LABELS = {"full": "full", "no_map": "w/o L_map", "no_col": "w/o L_col"}
 
 
 def _cell(split: dict | None) -> str:
@@ -441,7 +459,7 @@ def _paper(variant: str, split: str) -> str:
 
 def table1_markdown(metrics: dict[str, dict]) -> str:
     """Markdown report from ``{variant: metrics}`` (missing variants are left out)."""
-    variants = [v for v in VARIANTS if v in metrics]
+    variants = ordered_variants(metrics)
     out = [
         "# Table 1: straight-line planning in the latent space",
         "",
@@ -457,7 +475,7 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
     for v in variants:
         s = metrics[v]["splits"]
         out.append(
-            f"| {LABELS[v]} | {_cell(s.get('train'))} | {_paper(v, 'train')} | "
+            f"| {variant_label(v)} | {_cell(s.get('train'))} | {_paper(v, 'train')} | "
             f"{_cell(s.get('test'))} | {_paper(v, 'test')} | {_cell(s.get('unused'))} |"
         )
     out += [
@@ -480,7 +498,7 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
             f"{t['paths_with_shelf_collision']}"
         )
         out.append(
-            f"| {LABELS[v]} | {t['n']} | {t['reached_pct']:.1f} | "
+            f"| {variant_label(v)} | {t['n']} | {t['reached_pct']:.1f} | "
             f"{100 * med:.1f} | {t.get('codes_outside_cube_pct', '–')} | {dense} | {kinds} | "
             f"{metrics[v].get('model_step', '–')} |"
         )
@@ -505,7 +523,7 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
             continue
         paper = f"{PAPER_WRONG_CONDITION_DROP:+.1f}" if v == "full" else "–"
         out.append(
-            f"| {LABELS[v]} | {w['matched_success_pct']:.1f} | {w['success_pct']:.1f} | "
+            f"| {variant_label(v)} | {w['matched_success_pct']:.1f} | {w['success_pct']:.1f} | "
             f"{w.get('lost', '–')} / {w.get('gained', '–')} | {w['drop_points']:+.1f} | {paper} |"
         )
     return "\n".join(out) + "\n"

@@ -23,12 +23,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from latentcgan.experiments.evaluation import PAPER_TABLE1, VARIANTS  # noqa: E402
+from latentcgan.experiments.evaluation import (  # noqa: E402
+    PAPER_TABLE1,
+    ordered_variants,
+    variant_label,
+)
 from latentcgan.files import save_png, write_text  # noqa: E402
 
 FIGURES = Path("reports/figures")
 SPLIT_LABELS = {"train": "train", "test": "test", "unused": "held-out"}
-VARIANT_LABELS = {"full": "full", "no_map": "w/o L_map", "no_col": "w/o L_col"}
 
 
 def _load(path: Path) -> dict | None:
@@ -36,6 +39,12 @@ def _load(path: Path) -> dict | None:
         return json.loads(path.read_text())
     except (FileNotFoundError, json.JSONDecodeError):
         return None
+
+
+def _load_all(folder: Path) -> dict[str, dict]:
+    """``{variant: metrics}`` of every ``<variant>.json`` in ``folder``, in Table 1's order."""
+    found = {p.stem: m for p in folder.glob("*.json") if (m := _load(p)) is not None}
+    return {v: found[v] for v in ordered_variants(found)}
 
 
 def _save(fig, path: Path) -> Path:
@@ -123,7 +132,9 @@ TRAIN_PANELS = (
 
 def training_figure(logs: Path, path: Path) -> Path | None:
     """Loss terms and validation metrics against the step, one row per variant."""
-    variants = [v for v in VARIANTS if (logs / v / "plots" / "metrics").is_dir()]
+    variants = ordered_variants(
+        p.name for p in logs.glob("*") if (p / "plots" / "metrics").is_dir()
+    )
     if not variants:
         return None
     fig, axes = plt.subplots(len(variants), len(TRAIN_PANELS), figsize=(16, 3.2 * len(variants)))
@@ -138,7 +149,7 @@ def training_figure(logs: Path, path: Path) -> Path | None:
                     ax.plot(*series, label=name.split("/", 1)[1], lw=1.2)
             if log_y:
                 ax.set_yscale("symlog", linthresh=1e-2)
-            ax.set_title(f"{VARIANT_LABELS[variant]}: {title}", fontsize=9)
+            ax.set_title(f"{variant_label(variant)}: {title}", fontsize=9)
             ax.set_xlabel("step", fontsize=8)
             ax.tick_params(labelsize=7)
             if ax.lines:
@@ -154,7 +165,7 @@ def success_figure(evaluate: dict[str, dict], path: Path) -> Path | None:
     splits = ["train", "test", "unused"]
     fig, ax = plt.subplots(figsize=(9, 3.8))
     width = 0.13
-    for vi, variant in enumerate([v for v in VARIANTS if v in evaluate]):
+    for vi, variant in enumerate(ordered_variants(evaluate)):
         for si, split in enumerate(splits):
             s = evaluate[variant]["splits"].get(split)
             if not s or not s.get("n"):
@@ -166,7 +177,7 @@ def success_figure(evaluate: dict[str, dict], path: Path) -> Path | None:
             if paper:
                 ax.bar(x + width / 2, paper[0], width, color=f"C{si}", hatch="//", edgecolor="k")
                 ax.bar(x + width / 2, paper[1], width, color=f"C{si}", alpha=0.3, hatch="//")
-    ax.set_xticks(range(len(evaluate)), [VARIANT_LABELS[v] for v in VARIANTS if v in evaluate])
+    ax.set_xticks(range(len(evaluate)), [variant_label(v) for v in ordered_variants(evaluate)])
     ax.set_ylabel("% of queries")
     ax.set_ylim(0, 100)
     handles = [plt.Rectangle((0, 0), 1, 1, color=f"C{i}") for i in range(3)]
@@ -331,13 +342,13 @@ def training_section(train: dict[str, dict], figure: Path | None) -> str:
         "(b) < 5 cm | (c) success | (d) colliding along lines |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for v in VARIANTS:
+    for v in ordered_variants(train):
         m = train.get(v)
         if not m:
             continue
         q = m.get("quality_test") or m.get("validation") or {}
         out.append(
-            f"| {VARIANT_LABELS[v]} | {m.get('steps', '–')} | "
+            f"| {variant_label(v)} | {m.get('steps', '–')} | "
             f"{_pct(q.get('a/generated_any'))} | {_pct(q.get('a/uniform_any'))} | "
             f"{q.get('b/median_cm', float('nan')):.1f} | {_pct(q.get('b/under_5cm'))} | "
             f"{_pct(q.get('c/success'))} | {_pct(q.get('d/line_colliding_fraction'))} |"
@@ -358,8 +369,8 @@ def build_report(root: Path = Path(".")) -> str:
     os.chdir(root)
     metrics = Path("metrics")
     collect = _load(metrics / "collect.json")
-    train = {v: m for v in VARIANTS if (m := _load(metrics / "train" / f"{v}.json"))}
-    evaluate = {v: m for v in VARIANTS if (m := _load(metrics / "evaluate" / f"{v}.json"))}
+    train = _load_all(metrics / "train")
+    evaluate = _load_all(metrics / "evaluate")
     optimize = _load(metrics / "optimize.json")
     timing = _load(metrics / "timing.json")
     export = _load(metrics / "export.json")
@@ -431,8 +442,8 @@ def timings_report(timing: dict | None, figures: dict) -> str:
     times, training steps/s, collision checks/s, optimisation and export times, Table 3)."""
     t = Path("metrics/timings")
     collect = _load(t / "collect.json") or {}
-    train = {v: m for v in VARIANTS if (m := _load(t / "train" / f"{v}.json"))}
-    evaluate = {v: m for v in VARIANTS if (m := _load(t / "evaluate" / f"{v}.json"))}
+    train = _load_all(t / "train")
+    evaluate = _load_all(t / "evaluate")
     optimize = _load(t / "optimize.json") or {}
     export = _load(t / "export.json") or {}
     machine = (timing or {}).get("machine") or optimize.get("machine") or "not recorded"

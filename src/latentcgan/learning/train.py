@@ -56,12 +56,19 @@ ENDPOINT_CLEARANCE = 0.05
 REGION_NEAR = 0.05
 
 
-def variant_params(params: TrainParams, variant: str) -> TrainParams:
+def variant_params(
+    params: TrainParams, variant: str, extensions: dict[str, dict] | None = None
+) -> TrainParams:
     """The params a variant trains with: ``no_map`` sets lambda_map = 0, ``no_col`` drops every
     use of the collision labels beyond choosing free postures (lambda_col = 0 and the extension's
-    classifier penalty off); both run ``ablation_steps`` steps when set."""
+    classifier penalty off); both run ``ablation_steps`` steps when set. A variant named in
+    ``extensions`` (params.yaml ``variants``) is ``full`` with its train overrides."""
+    extensions = extensions or {}
+    if variant in extensions:
+        return dataclasses.replace(params, **extensions[variant])
     if variant not in VARIANTS:
-        raise InputError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
+        known = ", ".join([*VARIANTS, *extensions])
+        raise InputError(f"variant {variant!r}: expected one of {known}")
     if variant == "full":
         return params
     steps = params.ablation_steps or params.steps
@@ -600,15 +607,16 @@ def train(
     *,
     stop_after: int | None = None,
     path_targets: dict | None = None,
+    extensions: dict[str, dict] | None = None,
 ) -> dict:
     """Train one variant; write the model, DVCLive logs and resume checkpoints; return metrics.
 
     ``stop_after`` ends the run after that many steps *of this call* as if it were killed right
     after a checkpoint (tests of resume). ``path_targets``: the ``data/path_targets.npz`` arrays,
-    used when ``lambda_path`` > 0.
+    used when ``lambda_path`` > 0. ``extensions``: params.yaml's ``variants`` section.
     """
     torch.set_num_threads(params.threads)
-    params = variant_params(params, variant)
+    params = variant_params(params, variant, extensions)
     device = resolve_device(params.device, "train.device")
     if params.lambda_path > 0 and path_targets is None:
         raise InputError("params key train.lambda_path > 0 needs data/path_targets.npz")
