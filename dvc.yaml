@@ -119,8 +119,9 @@ stages:
       outs:
         - logs/episodes/evaluate_${item}.mcap:
             cache: false
-        - logs/rerun/evaluate_${item}:
-            cache: false
+        # also writes logs/rerun/evaluate_${item}/*.rrd, deliberately not an output: rerun-sdk
+        # 0.41 puts clock-based ids in every .rrd, so their hashes would change dvc.lock on
+        # every rerun (`dvc repro -f evaluate` rewrites them)
       metrics:
         - metrics/evaluate/${item}.json:
             cache: false
@@ -233,8 +234,7 @@ stages:
       - export
     outs:
       - exports
-      - logs/rerun/export:
-          cache: false
+      # also writes logs/rerun/export/*.rrd (not an output: see evaluate)
     metrics:
       - metrics/export.json:
           cache: false

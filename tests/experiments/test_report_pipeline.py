@@ -66,7 +66,8 @@ def _snapshot(repo: Path) -> dict[str, str]:
     files = {}
     for top in ("metrics", "reports", "plots", "exports", "logs", "models", "data"):
         for f in sorted((repo / top).rglob("*")):
-            if f.is_file() and "checkpoints" not in f.parts:
+            # .rrd files carry rerun-sdk's clock-based ids (not outputs of DVC, see dvc.yaml)
+            if f.is_file() and "checkpoints" not in f.parts and f.suffix != ".rrd":
                 files[str(f.relative_to(repo))] = hashlib.md5(f.read_bytes()).hexdigest()
     lock = yaml.safe_load((repo / "dvc.lock").read_text())
     for stage, entry in lock["stages"].items():
@@ -88,6 +89,7 @@ def _check_repeated_run_changes_only_wall_clock_files(repo_copy: Path) -> None:
     second = _snapshot(repo_copy)
     assert set(first) == set(second)
     changed = sorted(k for k in first if first[k] != second[k])
-    assert [k for k in changed if not _is_wall_clock(k)] == []
+    unexpected = [k for k in changed if not _is_wall_clock(k)]
+    assert unexpected == [], unexpected
     # the check can fail: the timing files themselves do change between runs
     assert any(_is_wall_clock(k) for k in changed)
