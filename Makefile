@@ -7,7 +7,11 @@ PROFILE ?=
 export DVC_NO_ANALYTICS := 1
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: repro test lint bench install
+.PHONY: repro test lint bench install system-packages
+
+# Debian packages the product needs: Mesa's EGL and software rasteriser, for MuJoCo's off-screen
+# render of the scene figure (src/latentcgan/world/render.py). Installed when missing and root.
+APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
 
 $(BIN)/.installed: pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -16,7 +20,14 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 
-install: $(BIN)/.installed
+system-packages:
+	@command -v dpkg >/dev/null || exit 0; \
+	missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	[ -z "$$missing" ] && exit 0; \
+	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq $$missing; \
+	else echo "note: run 'sudo apt-get install $$missing' for off-screen scene renders"; fi
+
+install: system-packages $(BIN)/.installed
 
 ## make repro [PROFILE=tiny|paper]: run every DVC stage (default: the CPU profile in params.yaml)
 repro: install

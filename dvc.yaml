@@ -218,6 +218,8 @@ stages:
     deps:
       - pipeline/report.py
       - src/latentcgan/experiments/report.py
+      - src/latentcgan/world/render.py
+      - src/latentcgan/world/scene.py
       - src/latentcgan/experiments/evaluation.py
       - src/latentcgan/experiments/optimization.py
       - src/latentcgan/experiments/timing_race.py

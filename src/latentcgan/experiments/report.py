@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -56,40 +57,33 @@ def _pct(x: float | None) -> str:
 
 
 # ------------------------------------------------------------------------------- figures
-def scene_figure(path: Path) -> Path | None:
-    """A rendered view of the scene beside the depth image the networks see (needs EGL)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
+def scene_figure(path: Path, backends: tuple[str, ...] | None = None) -> Path | None:
+    """A rendered view of the scene beside the depth image the networks see.
 
+    The render is off-screen (:mod:`latentcgan.world.render`: EGL, else OSMesa); where neither
+    works the left panel says so, with the reason, instead of staying blank."""
+    from latentcgan.world.render import BACKENDS, SHOW_POSTURE, render_scene
     from latentcgan.world.scene import Condition, Scene
 
-    scene = Scene(Condition(0.65, 0.0, 0.55))
-    depth = scene.depth_image()
-    m, d = scene.model, scene.data
-    d.qpos[scene.joint_qpos] = [0.3, -1.2, 1.5, -1.9, -1.57, 0.0]
-    mujoco.mj_forward(m, d)
-    try:
-        m.vis.headlight.ambient[:] = 0.35
-        m.vis.headlight.diffuse[:] = 0.5
-        cam = mujoco.MjvCamera()
-        cam.lookat[:] = [0.4, 0.0, 0.55]
-        cam.distance, cam.azimuth, cam.elevation = 2.4, 35.0, -22.0
-        opt = mujoco.MjvOption()
-        opt.geomgroup[:] = [1, 1, 1, 0, 0, 0]
-        with mujoco.Renderer(m, 480, 640) as renderer:
-            renderer.update_scene(d, cam, opt)
-            image = renderer.render()
-    except Exception:  # no OpenGL context on this machine: the depth image alone
-        image = None
-    fig, axes = plt.subplots(1, 2 if image is not None else 1, figsize=(11, 4.2), squeeze=False)
-    axes = axes[0]
-    if image is not None:
-        axes[0].imshow(image)
-        axes[0].set_title("UR5e on its pedestal, shelf at (0.65, 0.00, 0.55) m")
-        axes[0].axis("off")
-    im = axes[-1].imshow(depth, cmap="viridis", vmin=0, vmax=1)
-    axes[-1].set_title("condition c: 60 × 80 depth image (hit x, 0.40–0.90 m → 0–1)")
-    fig.colorbar(im, ax=axes[-1], fraction=0.035)
+    condition = (0.65, 0.0, 0.55)
+    depth = Scene(Condition(*condition)).depth_image()
+    render = render_scene(
+        condition, SHOW_POSTURE, backends=BACKENDS if backends is None else backends
+    )
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.25, 1]})
+    if render.image is not None:
+        axes[0].imshow(render.image)
+        axes[0].set_title(
+            f"UR5e on its pedestal, shelf at {condition} m (MuJoCo, {render.backend})", fontsize=9
+        )
+    else:
+        axes[0].set_title("no MuJoCo render: no off-screen OpenGL (EGL / OSMesa)", color="r")
+        reason = "\n".join(textwrap.fill(line, 70) for line in render.error.splitlines())
+        axes[0].text(0.5, 0.5, reason, ha="center", va="center", fontsize=7)
+    axes[0].axis("off")
+    im = axes[1].imshow(depth, cmap="viridis", vmin=0, vmax=1)
+    axes[1].set_title("condition c: 60 × 80 depth image (hit x, 0.40–0.90 m → 0–1)", fontsize=9)
+    fig.colorbar(im, ax=axes[1], fraction=0.035)
     fig.tight_layout()
     return _save(fig, path)
 
