@@ -7,7 +7,7 @@ PROFILE ?=
 export DVC_NO_ANALYTICS := 1
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: repro test lint bench install system-packages
+.PHONY: repro test lint bench install system-packages screenshots plots
 
 # Debian packages the product needs: Mesa's EGL and software rasteriser, for MuJoCo's off-screen
 # render of the scene figure (src/latentcgan/world/render.py). Installed when missing and root.
@@ -20,12 +20,16 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 
-system-packages:
-	@command -v dpkg >/dev/null || exit 0; \
-	missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+# $(call apt_ensure,PACKAGES,WHAT): install the Debian packages that are missing (as root), or
+# say which to install
+apt_ensure = @command -v dpkg >/dev/null || exit 0; \
+	missing=$$(for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	[ -z "$$missing" ] && exit 0; \
 	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq $$missing; \
-	else echo "note: run 'sudo apt-get install $$missing' for off-screen scene renders"; fi
+	else echo "note: run 'sudo apt-get install $$missing' for $(2)"; fi
+
+system-packages:
+	$(call apt_ensure,$(APT_PACKAGES),off-screen scene renders)
 
 install: system-packages $(BIN)/.installed
 
@@ -43,3 +47,11 @@ lint: install
 
 bench: install
 	$(BIN)/python benchmarks/collision.py
+
+## make screenshots: the Rerun viewer, headless, on an exported trajectory and an evaluated episode
+## (from logs/rerun/ of `make repro`) -> reports/figures/rerun_{export,episode}.png. The viewer
+## renders with wgpu on Vulkan: Mesa's software rasteriser (lavapipe) where there is no GPU.
+SCREENSHOT_APT_PACKAGES := mesa-vulkan-drivers libvulkan1
+screenshots: install
+	$(call apt_ensure,$(SCREENSHOT_APT_PACKAGES),the headless Rerun viewer)
+	$(BIN)/python -m latentcgan.recording.viewer_screenshots

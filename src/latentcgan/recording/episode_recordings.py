@@ -3,9 +3,11 @@
 The robot, shelf, depth image and path logging are ``record_rerun``'s functions; this module
 adds only what an evaluation episode has beyond a trajectory: the colliding postures (red
 markers at their flange positions, labelled with the waypoint and the collision kinds, and a
-per-waypoint ``path/colliding`` series with the shelf clearance) and a text panel with the
-query and the verdict. The robot moves along the generated path on the ``time`` timeline at a
-nominal 10 ms per waypoint (the path is not time-parameterised).
+per-waypoint ``path/colliding`` series with the shelf clearance; on the ``time`` timeline, a
+large labelled red marker at the flange while the posture under the cursor collides,
+``world/colliding_now``) and a text panel with the query and the verdict. The robot moves
+along the generated path on the ``time`` timeline at a nominal 10 ms per waypoint (the path is
+not time-parameterised); every per-waypoint series is on that timeline too.
 """
 
 from __future__ import annotations
@@ -20,8 +22,14 @@ from latentcgan.world.scene import Condition, Scene
 
 SECONDS_PER_WAYPOINT = 0.01
 COLLISIONS = "world/collisions"
+COLLIDING_NOW = "world/colliding_now"
 REGIONS = "world/regions"
 VERDICT = "episode"
+
+
+def waypoint_times(n: int) -> np.ndarray:
+    """The nominal time (s) of each of ``n`` waypoints on the ``time`` timeline."""
+    return np.arange(n) * SECONDS_PER_WAYPOINT
 
 
 def _kinds(e, k: int) -> str:
@@ -75,7 +83,23 @@ def log_collisions(rec, scene: Scene, e) -> None:
             ),
             static=True,
         )
-    index = [rr.TimeColumn(rrec.WAYPOINT, sequence=np.arange(len(e.colliding)))]
+    # the posture under the time cursor, when it collides: a large red marker at its flange
+    time = waypoint_times(len(e.colliding))
+    flange_all = scene.flange_position(e.joint_path)
+    lengths = e.colliding.astype(np.int64)
+    labels = [f"colliding: {_kinds(e, k)}" for k in bad]
+    rr.send_columns(
+        COLLIDING_NOW,
+        indexes=[rr.TimeColumn(rrec.TIMELINE, duration=time)],
+        columns=[
+            *rr.Points3D.columns(positions=flange_all[bad]).partition(lengths),
+            *rr.Points3D.columns(
+                radii=np.full(len(bad), 0.035), colors=[[255, 40, 40]] * len(bad), labels=labels
+            ).partition(lengths),
+        ],
+        recording=rec,
+    )
+    index = rrec.path_index(len(e.colliding), time)
     for name, values in (("colliding", e.colliding.astype(float)), ("clearance", e.clearance)):
         rr.send_columns(
             f"path/{name}",
@@ -105,12 +129,15 @@ def log_regions(rec, scene: Scene, start_region: str, goal_region: str) -> None:
 
 
 def blueprint():
+    """3D scene above the depth image given to G and E; the verdict, the joint path, the
+    colliding flag and the shelf clearance stacked on the right, on the ``time`` timeline."""
     import rerun.blueprint as rrb
 
+    view3d, _ = rrec._scene_views()
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="UR5e and shelf"),
+                view3d,
                 rrb.Spatial2DView(origin=rrec.CAMERA, name="condition given to G and E"),
                 row_shares=[3, 1],
             ),
@@ -119,14 +146,22 @@ def blueprint():
                 rrb.Tabs(
                     rrb.TimeSeriesView(origin="path/joint", name="joint path (rad)"),
                     rrb.TimeSeriesView(origin="path/latent", name="latent path"),
-                    rrb.TimeSeriesView(origin="path/colliding", name="colliding (1) per waypoint"),
-                    rrb.TimeSeriesView(origin="path/clearance", name="shelf clearance (m)"),
                 ),
-                row_shares=[1, 2],
+                rrb.TimeSeriesView(
+                    origin="path/colliding",
+                    name="colliding (1) per waypoint",
+                    plot_legend=rrb.PlotLegend(visible=False),
+                ),
+                rrb.TimeSeriesView(
+                    origin="path/clearance",
+                    name="shelf clearance (m)",
+                    plot_legend=rrb.PlotLegend(visible=False),
+                ),
+                row_shares=[1, 2, 1, 1],
             ),
             column_shares=[3, 2],
         ),
-        collapse_panels=False,
+        *rrec.panels(),
     )
 
 
@@ -139,10 +174,10 @@ def record_episode(path, scene: Scene, e, info: dict, depth: np.ndarray, recordi
     rrec.log_robot_meshes(rec, scene)
     rrec.log_shelf(rec, scene)
     rrec.log_depth_image(rec, depth)
-    time = np.arange(len(e.joint_path)) * SECONDS_PER_WAYPOINT
+    time = waypoint_times(len(e.joint_path))
     rrec.log_robot_motion(rec, scene, time, e.joint_path)
-    rrec.log_joint_path(rec, scene, e.joint_path)
-    rrec.log_latent_path(rec, e.latent_path)
+    rrec.log_joint_path(rec, scene, e.joint_path, time=time)
+    rrec.log_latent_path(rec, e.latent_path, time=time)
     log_collisions(rec, scene, e)
     log_regions(rec, scene, info["start_region"], info["goal_region"])
     rec.log(

@@ -14,7 +14,13 @@ Entities (world frame, metres): ``world/robot/<body>`` (per-body transforms) wit
 visual meshes below them, ``world/shelf``, ``world/pedestal``, ``world/camera`` (pinhole with
 the 60 x 80 depth image), ``world/flange_path``; plots under ``plots/q``, ``plots/qd``,
 ``plots/qdd`` (per joint, with the limits) on the ``time`` timeline, and the joint and latent
-paths per waypoint under ``path/joint`` and ``path/latent`` on the ``waypoint`` timeline.
+paths per waypoint under ``path/joint`` and ``path/latent`` on the ``waypoint`` timeline and,
+at the times the trajectory passes the waypoints, on ``time`` too (so every plot follows the
+time cursor that moves the robot). The shelf is translucent, so that paths and markers inside
+or behind it stay visible.
+
+Blueprints: the 3D view starts from a fixed eye behind the robot looking into the shelf, the
+side panels start folded and the time panel as one slider on ``time``, paused.
 """
 
 from __future__ import annotations
@@ -56,7 +62,7 @@ JOINT_COLORS = [
     [145, 30, 180],
     [70, 190, 190],
 ]
-SHELF_COLOR = [166, 128, 89, 255]
+SHELF_COLOR = [166, 128, 89, 160]  # translucent: paths inside stay visible
 
 
 def new_recording(recording_id: str):
@@ -245,12 +251,27 @@ def log_depth_image(rec, depth: np.ndarray) -> None:
     rec.log(DEPTH, rr.Image(grey, color_model="L"), static=True)
 
 
-def log_joint_path(rec, scene: Scene, path: np.ndarray, label: str = "joint") -> None:
-    """A joint path (W, 6): per-joint values on the ``waypoint`` timeline and its flange line."""
+def path_index(n: int, time: np.ndarray | None = None) -> list:
+    """Index columns of a per-waypoint series: the ``waypoint`` timeline, and the ``time``
+    timeline too when the waypoints have times (an episode's nominal timing), so that its plots
+    are not empty while the time cursor moves the robot."""
+    import rerun as rr
+
+    index = [rr.TimeColumn(WAYPOINT, sequence=np.arange(n))]
+    if time is not None:
+        index.append(rr.TimeColumn(TIMELINE, duration=np.asarray(time, dtype=float)))
+    return index
+
+
+def log_joint_path(
+    rec, scene: Scene, path: np.ndarray, label: str = "joint", time: np.ndarray | None = None
+) -> None:
+    """A joint path (W, 6): per-joint values on the ``waypoint`` timeline (and on ``time`` at
+    the waypoints' ``time``, when given) and its flange line."""
     import rerun as rr
 
     path = np.atleast_2d(path)
-    index = [rr.TimeColumn(WAYPOINT, sequence=np.arange(len(path)))]
+    index = path_index(len(path), time)
     for j, name in enumerate(JOINT_NAMES):
         rr.send_columns(
             f"path/{label}/{name}",
@@ -271,12 +292,35 @@ def log_joint_path(rec, scene: Scene, path: np.ndarray, label: str = "joint") ->
     )
 
 
-def log_latent_path(rec, latent: np.ndarray) -> None:
-    """The latent path (W, 6) in [0, 1]^6 on the ``waypoint`` timeline."""
+def passing_times(traj, path: np.ndarray, tolerance: float = 0.02) -> np.ndarray:
+    """The time (s) at which ``traj`` passes each waypoint of ``path`` (W, 6), in order.
+
+    TOPP-RA's curve runs through every waypoint, so some 500 Hz sample lies within a few mrad of
+    each: the closest sample of the first approach within ``tolerance`` rad (max over joints)
+    after the previous waypoint's, else the closest remaining one. With these times the paths'
+    plots share the ``time`` timeline with the moving robot."""
+    position = np.asarray(traj.position)
+    out, k = [], 0
+    for w in np.atleast_2d(path):
+        d = np.abs(position[k:] - w).max(axis=1)
+        near = np.flatnonzero(d <= tolerance)
+        if len(near):
+            j = int(near[0])
+            while j + 1 < len(d) and d[j + 1] <= d[j]:
+                j += 1
+        else:
+            j = int(np.argmin(d))
+        k += j
+        out.append(float(traj.time[k]))
+    return np.array(out)
+
+
+def log_latent_path(rec, latent: np.ndarray, time: np.ndarray | None = None) -> None:
+    """The latent path (W, 6) in [0, 1]^6 on the ``waypoint`` timeline (and ``time``, given)."""
     import rerun as rr
 
     latent = np.atleast_2d(latent)
-    index = [rr.TimeColumn(WAYPOINT, sequence=np.arange(len(latent)))]
+    index = path_index(len(latent), time)
     for j in range(latent.shape[1]):
         rr.send_columns(
             f"path/latent/z{j + 1}",
@@ -332,35 +376,70 @@ def log_trajectory_plots(rec, traj) -> None:
             rec.log(entity, rr.SeriesLines(colors=[[128, 128, 128]], names=[label]), static=True)
 
 
+#: Where the 3D views' eye starts: behind and to the right of the robot, above the pedestal,
+#: looking into the shelf's open side (the robot and its whole workspace in view).
+EYE_POSITION = (-1.05, -1.25, 1.35)
+EYE_TARGET = (0.45, 0.0, 0.5)
+
+
 def _scene_views():
     import rerun.blueprint as rrb
 
+    eye = rrb.EyeControls3D(position=EYE_POSITION, look_target=EYE_TARGET, eye_up=(0.0, 0.0, 1.0))
     return (
-        rrb.Spatial3DView(origin="world", name="UR5e and shelf"),
+        rrb.Spatial3DView(origin="world", name="UR5e and shelf", eye_controls=eye),
         rrb.Spatial2DView(origin=CAMERA, name="condition (depth image)"),
     )
 
 
+def panels(timeline: str | None = TIMELINE) -> tuple:
+    """Side panels folded (a click opens them), the time panel as one slider on ``timeline``."""
+    import rerun.blueprint as rrb
+
+    return (
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline=timeline, play_state="paused"),
+    )
+
+
 def trajectory_blueprint(has_latent: bool):
-    """3D scene and depth image on the left; q / q̇ / q̈ and the paths on the right."""
+    """3D scene on the left above the depth image and the paths; q, q̇, q̈ with their limits
+    stacked on the right, all on the ``time`` timeline."""
     import rerun.blueprint as rrb
 
     view3d, view2d = _scene_views()
-    path_views = [rrb.TimeSeriesView(origin="path/joint", name="joint path (rad) per waypoint")]
+    quiet = rrb.PlotLegend(visible=False)  # the joints' colours are those of q's legend
+    path_views = [
+        rrb.TimeSeriesView(
+            origin="path/joint", name="joint path (rad), waypoints", plot_legend=quiet
+        )
+    ]
     if has_latent:
-        path_views.append(rrb.TimeSeriesView(origin="path/latent", name="latent path per waypoint"))
+        path_views.append(
+            rrb.TimeSeriesView(origin="path/latent", name="latent path", plot_legend=quiet)
+        )
+    legend = rrb.PlotLegend(corner="LeftBottom", visible=True)
     plots = [
-        rrb.TimeSeriesView(origin="plots/q", name="q (rad)"),
-        rrb.TimeSeriesView(origin="plots/qd", name="q̇ (rad/s)"),
-        rrb.TimeSeriesView(origin="plots/qdd", name="q̈ (rad/s²)"),
+        rrb.TimeSeriesView(origin="plots/q", name="q (rad)", plot_legend=legend),
+        rrb.TimeSeriesView(
+            origin="plots/qd", name="q̇ (rad/s)", plot_legend=rrb.PlotLegend(visible=False)
+        ),
+        rrb.TimeSeriesView(
+            origin="plots/qdd", name="q̈ (rad/s²)", plot_legend=rrb.PlotLegend(visible=False)
+        ),
     ]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(view3d, view2d, row_shares=[3, 1]),
-            rrb.Vertical(rrb.Tabs(*plots, name="trajectory"), rrb.Tabs(*path_views, name="paths")),
+            rrb.Vertical(
+                view3d,
+                rrb.Horizontal(view2d, rrb.Tabs(*path_views, name="paths")),
+                row_shares=[3, 1],
+            ),
+            rrb.Vertical(*plots),
             column_shares=[3, 2],
         ),
-        collapse_panels=False,
+        *panels(),
     )
 
 
@@ -369,7 +448,7 @@ def scene_blueprint():
     import rerun.blueprint as rrb
 
     view3d, view2d = _scene_views()
-    return rrb.Blueprint(rrb.Horizontal(view3d, view2d, column_shares=[3, 1]))
+    return rrb.Blueprint(rrb.Horizontal(view3d, view2d, column_shares=[3, 1]), *panels(None))
 
 
 def record_scene(
@@ -399,8 +478,11 @@ def record_trajectory(
     log_shelf(rec, scene)
     log_depth_image(rec, depth)
     log_robot_motion(rec, scene, traj.time, traj.position)
-    log_joint_path(rec, scene, joint_path)
-    if latent_path is not None:
+    times = passing_times(traj, joint_path)
+    log_joint_path(rec, scene, joint_path, time=times)
+    if latent_path is not None and len(latent_path) == len(joint_path):
+        log_latent_path(rec, latent_path, time=times)
+    elif latent_path is not None:
         log_latent_path(rec, latent_path)
     log_trajectory_plots(rec, traj)
     save(rec, memory, path, trajectory_blueprint(latent_path is not None))
