@@ -55,3 +55,8 @@ SCREENSHOT_APT_PACKAGES := mesa-vulkan-drivers libvulkan1
 screenshots: install
 	$(call apt_ensure,$(SCREENSHOT_APT_PACKAGES),the headless Rerun viewer)
 	$(BIN)/python -m latentcgan.recording.viewer_screenshots
+
+## make plots: the DVC plots (training curves, optimisation convergence, cost growth) as one
+## self-contained page, dvc_plots/index.html, with Vega inlined from vl-convert-python: no network
+plots: install
+	$(BIN)/python -m latentcgan.experiments.offline_plots
