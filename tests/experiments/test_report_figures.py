@@ -28,3 +28,11 @@ def test_scene_figure_without_renderer_says_so(monkeypatch, tmp_path):
     left = figures[0].axes[0]
     assert left.get_title().startswith("no MuJoCo render")
     assert not left.get_images()
+
+
+def test_viewer_section_shows_the_screenshots_that_exist(tmp_path):
+    assert "make screenshots" in report.viewer_section(tmp_path)
+    (tmp_path / "rerun_episode.png").write_bytes(b"\x89PNG")
+    text = report.viewer_section(tmp_path)
+    assert "![rerun_episode.png](figures/rerun_episode.png)" in text
+    assert "rerun_export.png" not in text

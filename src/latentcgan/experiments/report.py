@@ -345,6 +345,46 @@ def training_section(train: dict[str, dict], figure: Path | None) -> str:
     return "\n".join(out + [""])
 
 
+#: Screenshots of the Rerun viewer (``make screenshots``; committed, not written by a stage).
+SCREENSHOTS = (
+    (
+        "rerun_export.png",
+        "an exported trajectory (`logs/rerun/export/`), time cursor half-way: the robot's meshes "
+        "on the way into the shelf, the flange path (yellow), the depth image and the paths; "
+        "q, q̇, q̈ with their limits (grey) on the right",
+    ),
+    (
+        "rerun_episode.png",
+        "an evaluated episode (`logs/rerun/evaluate_full/`) with colliding postures: red markers "
+        "at the flange of every colliding posture, a large labelled one while the posture under "
+        "the cursor collides, the start (green) and goal (blue) regions; the verdict, the joint "
+        "path, the colliding flag and the shelf clearance per waypoint on the right",
+    ),
+    (
+        "rerun_mcap.png",
+        "an exported MCAP file opened in Rerun as it is: the robot built from "
+        "`/robot_description` and `/tf`, the joint states; Rerun does not draw the shelf's "
+        "`foxglove_msgs/SceneUpdate` (Foxglove does)",
+    ),
+)
+
+
+def viewer_section(figures: Path = FIGURES) -> str:
+    """The Rerun viewer's screenshots that exist under ``figures`` (``make screenshots``)."""
+    shots = [(name, text) for name, text in SCREENSHOTS if (figures / name).is_file()]
+    out = ["## The recordings in the Rerun viewer", ""]
+    if not shots:
+        return "\n".join(out + ["(no screenshots: `make screenshots` takes them.)", ""])
+    out += [
+        "Screenshots of the Rerun viewer (rerun-sdk's own viewer, headless; `make screenshots`), "
+        "taken from the recordings of a run of this pipeline:",
+        "",
+    ]
+    for name, text in shots:
+        out += [f"- {text}:", "", f"  ![{name}](figures/{name})", ""]
+    return "\n".join(out)
+
+
 def _params(section: str, cls):
     from latentcgan.config import load_section
 
@@ -420,6 +460,7 @@ def build_report(root: Path = Path(".")) -> str:
     else:
         out += ["## Table 3", "", "(metrics/timing.json missing.)", ""]
 
+    out += [viewer_section(FIGURES)]
     out += ["## Timed trajectories (`export`)", ""]
     if export:
         out += ["| quantity | value |", "|---|---|"]

@@ -8,9 +8,10 @@ screenshot of the whole window. Before it is opened, each recording is merged (`
 merge``) with the blueprint that this checkout's code writes, so that recordings written before
 a blueprint change are shown as new ones would be.
 
-Outputs (PNG, not DVC outputs): ``reports/figures/rerun_export.png`` (an exported trajectory,
-``logs/rerun/export/``) and ``reports/figures/rerun_episode.png`` (an evaluated episode with
-colliding postures, ``logs/rerun/evaluate_full/``).
+Outputs (PNG, committed, not DVC outputs): ``reports/figures/rerun_export.png`` (an exported
+trajectory, ``logs/rerun/export/``), ``reports/figures/rerun_episode.png`` (an evaluated episode
+with colliding postures, ``logs/rerun/evaluate_full/``) and ``reports/figures/rerun_mcap.png``
+(an exported MCAP file as Rerun opens it, with the viewer's own layout).
 """
 
 from __future__ import annotations
@@ -87,34 +88,51 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def screenshot(rrd: Path, png: Path, time_fraction: float = TIME_FRACTION) -> dict:
-    """Open ``rrd`` in a headless viewer, pause at ``time_fraction`` of the ``time`` timeline,
-    and write the viewer's screenshot to ``png``. Returns what was shown (time, views)."""
+def _set_time(viewer, timeline, fraction: float) -> float:
+    """Pause the cursor at ``fraction`` of ``timeline``'s span; return that time in seconds."""
+    at = int(timeline.start + fraction * (timeline.end - timeline.start))
+    if timeline.time_type == "sequence":
+        viewer.set_time(timeline.name, sequence=at, play_state="paused")
+    elif timeline.time_type == "timestamp":
+        viewer.set_time(timeline.name, timestamp=at * 1e-9, play_state="paused")
+    else:
+        viewer.set_time(timeline.name, duration=at * 1e-9, play_state="paused")
+    return (at - timeline.start) * 1e-9
+
+
+def screenshot(
+    path: Path,
+    png: Path,
+    time_fraction: float = TIME_FRACTION,
+    timeline: str | None = rerun_recordings.TIMELINE,
+    current_blueprint: bool = True,
+) -> dict:
+    """Open ``path`` (``.rrd``, or any file the viewer reads, e.g. ``.mcap``) in a headless
+    viewer, pause at ``time_fraction`` of ``timeline`` (None: the one the viewer picks), and
+    write the viewer's screenshot to ``png``. ``current_blueprint`` merges this checkout's
+    blueprint into an ``.rrd`` first. Returns what was shown (time, views and their reports)."""
     from rerun.experimental import ViewerClient
 
-    rrd = Path(rrd)
-    if not rrd.is_file():
-        raise InputError(f"recording {rrd}: no such file")
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"recording {path}: no such file")
     with tempfile.TemporaryDirectory() as tmp:
-        merged = with_current_blueprint(rrd, Path(tmp))
+        shown_file = with_current_blueprint(path, Path(tmp)) if current_blueprint else path
         viewer = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True)
         try:
-            viewer.open(str(merged))
+            viewer.open(str(shown_file.resolve()))
             for _ in range(60):  # `open` answers before a large file is fully loaded
                 state = viewer.get_state()
                 if not state.loading and state.recordings:
                     break
                 time.sleep(0.5)
             recording = state.recordings[0]
-            timeline = next(
-                (t for t in recording.timelines if t.name == rerun_recordings.TIMELINE), None
-            )
-            shown = {"recording": rrd.name, "time_s": None}
-            if timeline is not None and timeline.end is not None:
-                at = timeline.start + time_fraction * (timeline.end - timeline.start)
-                viewer.set_time(rerun_recordings.TIMELINE, duration=at * 1e-9, play_state="paused")
-                shown["time_s"] = round(at * 1e-9, 3)
-                shown["duration_s"] = round((timeline.end - timeline.start) * 1e-9, 3)
+            name = timeline or recording.current_timeline
+            line = next((t for t in recording.timelines if t.name == name), None)
+            shown = {"file": path.name, "timeline": name, "time_s": None}
+            if line is not None and line.end is not None:
+                shown["time_s"] = round(_set_time(viewer, line, time_fraction), 3)
+                shown["span_s"] = round((line.end - line.start) * 1e-9, 3)
             image, previous = b"", None
             for _ in range(MAX_SHOTS):
                 time.sleep(SETTLE_S)
@@ -127,7 +145,7 @@ def screenshot(rrd: Path, png: Path, time_fraction: float = TIME_FRACTION) -> di
         finally:
             viewer.quit()
     if not image:
-        raise RuntimeError(f"the viewer returned no screenshot of {rrd}")
+        raise RuntimeError(f"the viewer returned no screenshot of {path}")
     write_bytes(png, image)
     return shown
 
@@ -136,23 +154,34 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--export", type=Path, default=Path("logs/rerun/export"))
     parser.add_argument("--episodes", type=Path, default=Path("logs/rerun/evaluate_full"))
+    parser.add_argument("--mcap", type=Path, default=Path("exports"))
     parser.add_argument("--out", type=Path, default=Path("reports/figures"))
     args = parser.parse_args(argv)
-    exports = sorted(args.export.glob("*.rrd")) if args.export.is_dir() else []
-    if args.export.is_file():
-        exports = [args.export]
-    episode = args.episodes if args.episodes.is_file() else pick_episode(args.episodes)
-    jobs = [("rerun_export.png", exports[0] if exports else None, args.export)]
-    jobs.append(("rerun_episode.png", episode, args.episodes))
-    missing = [str(where) for _, rrd, where in jobs if rrd is None]
+
+    def first(where: Path, pattern: str) -> Path | None:
+        if where.is_file():
+            return where
+        return next(iter(sorted(where.glob(pattern))), None) if where.is_dir() else None
+
+    episode = args.episodes if args.episodes.is_file() else None
+    if episode is None and args.episodes.is_dir():
+        episode = pick_episode(args.episodes)
+    jobs = [
+        ("rerun_export.png", first(args.export, "*.rrd"), args.export, {}),
+        ("rerun_episode.png", episode, args.episodes, {}),
+        # the MCAP as Rerun opens it: its own timeline, the viewer's own layout
+        ("rerun_mcap.png", first(args.mcap, "*.mcap"), args.mcap, {"timeline": None}),
+    ]
+    missing = [str(where) for _, found, where, _ in jobs if found is None]
     if missing:
         print(f"error: no recording to show under {', '.join(missing)}", file=sys.stderr)
         return 2
     if shutil.which("rerun") is None and not Path(sys.executable).with_name("rerun").exists():
         print("error: the rerun viewer (rerun-sdk) is not installed", file=sys.stderr)
         return 2
-    for name, rrd, _ in jobs:
-        shown = screenshot(rrd, args.out / name)
+    for name, found, _, options in jobs:
+        current = found.suffix == ".rrd"
+        shown = screenshot(found, args.out / name, current_blueprint=current, **options)
         print(f"wrote {args.out / name}: {shown}")
     return 0
 
