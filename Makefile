@@ -7,7 +7,7 @@ PROFILE ?=
 export DVC_NO_ANALYTICS := 1
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: repro test lint bench install system-packages screenshots plots
+.PHONY: repro test lint bench install experiment experiments-report system-packages screenshots plots
 
 # Debian packages the product needs: Mesa's EGL and software rasteriser, for MuJoCo's off-screen
 # render of the scene figure (src/latentcgan/world/render.py). Installed when missing and root.
@@ -47,6 +47,17 @@ lint: install
 
 bench: install
 	$(BIN)/python benchmarks/collision.py
+
+## make experiment NAME=hn10 SET="-S train.hardneg_every=10" [QUEUE=1]: one training experiment on
+## the short evaluation path (train@full + evaluate@full) as a DVC experiment, in a temporary copy
+## of the workspace (QUEUE=1: queued instead; run the queue with `dvc queue start -j 2`). Then
+## `make experiments-report` adds it to reports/experiments.{json,md}.
+experiment: install
+	@test -n "$(NAME)" || { echo "error: NAME=... is required (the experiment's name)"; exit 2; }
+	$(BIN)/dvc exp run $(if $(QUEUE),--queue,--temp) -n $(NAME) $(SET) evaluate@full
+
+experiments-report: install
+	$(BIN)/python -m latentcgan.experiments.sweeps
 
 ## make screenshots: the Rerun viewer, headless, on an exported trajectory and an evaluated episode
 ## (from logs/rerun/ of `make repro`) -> reports/figures/rerun_{export,episode}.png. The viewer

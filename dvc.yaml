@@ -35,6 +35,7 @@ stages:
       deps:
         - pipeline/train.py
         - src/latentcgan/learning/train.py
+        - src/latentcgan/learning/hard_negatives.py
         - src/latentcgan/hardware.py
         - src/latentcgan/learning/models.py
         - src/latentcgan/learning/losses.py
@@ -45,6 +46,7 @@ stages:
         - src/latentcgan/world/dataset.py
         - data/dataset
         - data/conditions.npz
+        - data/path_targets.npz
       params:
         - model
         - train
@@ -72,6 +74,25 @@ stages:
       - data/queries.npz
     metrics:
       - metrics/queries.json:
+          cache: false
+      - metrics/timings/queries.json:
+          cache: false
+  path_targets:
+    # Issue 11, path distillation: targets for train.lambda_path (unused while it is 0).
+    cmd: PYTHONPATH=src python pipeline/path_targets.py
+    deps:
+      - pipeline/path_targets.py
+      - src/latentcgan/planning/bezier.py
+      - src/latentcgan/world/queries.py
+      - src/latentcgan/world/regions.py
+      - src/latentcgan/world/scene.py
+      - src/latentcgan/world/conditions.py
+    params:
+      - path_targets
+    outs:
+      - data/path_targets.npz
+    metrics:
+      - metrics/path_targets.json:
           cache: false
   evaluate:
     foreach: [full, no_map, no_col]
@@ -141,6 +162,8 @@ stages:
           cache: false
     metrics:
       - metrics/optimize.json:
+          cache: false
+      - metrics/timings/optimize.json:
           cache: false
     plots:
       - plots/optimize/convergence.json:
@@ -213,6 +236,8 @@ stages:
     metrics:
       - metrics/export.json:
           cache: false
+      - metrics/timings/export.json:
+          cache: false
   report:
     cmd: PYTHONPATH=src python pipeline/report.py
     deps:
@@ -229,6 +254,7 @@ stages:
       - metrics/optimize.json
       - metrics/timing.json
       - metrics/export.json
+      - metrics/timings
       - logs/train
       - exports
     params:
@@ -236,6 +262,8 @@ stages:
       - timing
     outs:
       - reports/REPORT.md:
+          cache: false
+      - reports/timings.md:
           cache: false
       - reports/figures/scene.png:
           cache: false

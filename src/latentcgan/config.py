@@ -149,6 +149,37 @@ class TrainParams:
     """Extension: lambda_map decays (cosine) to this by the end of the run; None = constant."""
     col_warmup_steps: int = 0
     """Extension: lambda_GAN and lambda_col ramp up linearly over these first steps."""
+    line_start_step: int = 0
+    """Extension (curriculum): the line penalty (lambda_line) is off before this step..."""
+    line_ramp_steps: int = 0
+    """...and ramps up linearly over this many steps after it (0: full weight at once)."""
+    line_encoder_grad: bool = False
+    """Extension (curriculum): the line penalty's gradient reaches E through the line's ends
+    (False: E(start), E(goal) are constants of the penalty, as before)."""
+    hardneg_every: int = 0
+    """Extension (real-checker hard negatives, ``learning/hard_negatives.py``): every this many
+    steps, latent lines between encoded region postures of the batch's conditions are checked
+    with MuJoCo and the colliding codes kept in a per-condition replay buffer. 0 = off."""
+    hardneg_pairs: int = 8
+    """Hard negatives: region-posture pairs (lines) per batch condition per mining step."""
+    hardneg_points: int = 32
+    """Hard negatives: interior codes checked per line."""
+    hardneg_buffer: int = 512
+    """Hard negatives: replay-buffer capacity per training condition."""
+    hardneg_fraction: float = 0.25
+    """Hard negatives: buffer entries per step, as a share of batch_size (D's L_col on their
+    postures, G's GAN term on their codes)."""
+    lambda_hardneg_d: float = 1.0
+    """Hard negatives: factor on the L_col switch weight of the buffer's postures in D's loss."""
+    lambda_hardneg_g: float = 1.0
+    """Hard negatives: weight of G's GAN term -log D(G(z_hard, c)) on the buffer's codes."""
+    lambda_path: float = 0.0
+    """Extension (path distillation): weight of L_path = mean ||G(E(s) + t(E(g) - E(s))) -
+    target(t)||^2 (scaled joints) over the ``path_targets`` curves; gradients into G and E."""
+    path_batch: int = 64
+    """Path distillation: target curves per step (drawn from the batch's conditions)."""
+    path_end_weight: float = 10.0
+    """Path distillation: weight of the two end points (t = 0, 1) against 1 for the interior."""
     seed: int = 0
     """Seed of the weights, the batches and z."""
     validate_every: int = 1000
@@ -181,6 +212,10 @@ class TrainParams:
             "validation_samples": self.validation_samples,
             "checkpoint_every": self.checkpoint_every,
             "threads": self.threads,
+            "hardneg_pairs": self.hardneg_pairs,
+            "hardneg_points": self.hardneg_points,
+            "hardneg_buffer": self.hardneg_buffer,
+            "path_batch": self.path_batch,
         }
         for key, value in positive.items():
             if value < 1:
@@ -197,13 +232,57 @@ class TrainParams:
                 f"params key train.gan_loss: expected nonsaturating or minimax, "
                 f"got {self.gan_loss!r}"
             )
-        for key in ("region_fraction", "line_fraction"):
+        for key in ("line_start_step", "line_ramp_steps", "hardneg_every"):
+            if getattr(self, key) < 0:
+                raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
+        for key in ("lambda_hardneg_d", "lambda_hardneg_g", "lambda_path", "path_end_weight"):
+            if getattr(self, key) < 0:
+                raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
+        for key in ("region_fraction", "line_fraction", "hardneg_fraction"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise InputError(
                     f"params key train.{key}: expected in [0, 1], got {getattr(self, key)}"
                 )
         if len(self.betas) != 2:
             raise InputError(f"params key train.betas: expected two numbers, got {self.betas}")
+
+
+@dataclass(frozen=True)
+class PathTargetsParams:
+    """Extension (issue 11, path distillation): the ``path_targets`` stage. Region-to-region
+    queries on the training conditions, each answered by the shortest free of ``candidates``
+    random quadratic Bézier curves in joint space (``planning/bezier.py``); the train stage pulls
+    G's latent lines towards them when ``train.lambda_path`` > 0."""
+
+    per_condition: int = 6
+    """Queries per training condition and round (distinct region pairs, at most 6)."""
+    rounds: int = 3
+    """Rounds of queries, seeded ``seed + round`` (so per_condition x rounds per condition)."""
+    seed: int = 100
+    """Seed of the queries and curves (differs from the queries stage's, so Table 1's train
+    queries are not the targets)."""
+    candidates: int = 64
+    """Curves per query: the straight line and candidates - 1 random control points."""
+    steps: int = 200
+    """Postures per curve (all checked, as in Table 1)."""
+    points: int = 17
+    """Target postures kept per curve, evenly in the curve parameter, ends included."""
+    max_conditions: int | None = None
+    """Only the first n training conditions (tiny profile); None = all 138."""
+
+    def validate(self) -> None:
+        if not 1 <= self.per_condition <= 6:
+            raise InputError(
+                f"params key path_targets.per_condition: expected 1..6, got {self.per_condition}"
+            )
+        for key in ("rounds", "candidates"):
+            if getattr(self, key) < 1:
+                raise InputError(f"params key path_targets.{key}: expected >= 1")
+        if self.points < 2 or self.steps < self.points:
+            raise InputError(
+                "params key path_targets.points: expected 2 <= points <= steps, "
+                f"got points {self.points}, steps {self.steps}"
+            )
 
 
 @dataclass(frozen=True)

@@ -91,8 +91,9 @@ TIMINGS_DIR = Path("metrics/timings")
 
 def split_wall_clock(metrics: dict, wall_clock: list[str]) -> tuple[dict, dict]:
     """Split ``metrics`` into (deterministic, wall-clock) dicts. ``wall_clock`` lists key paths
-    such as ``"seconds"`` or ``"rows/*/seconds"`` (``*`` = every key at that level); the
-    wall-clock dict keeps the same nesting. ``metrics`` itself is not changed."""
+    such as ``"seconds"`` or ``"rows.*.seconds"`` (``.`` between levels, ``*`` = every key at
+    that level; keys may contain ``/``); the wall-clock dict keeps the same nesting.
+    ``metrics`` itself is not changed."""
 
     def take(src: dict, parts: list[str], out: dict) -> None:
         keys = list(src) if parts[0] == "*" else [parts[0]]
@@ -109,7 +110,7 @@ def split_wall_clock(metrics: dict, wall_clock: list[str]) -> tuple[dict, dict]:
     rest = json.loads(json.dumps(metrics, default=_json_default))
     timings: dict = {}
     for path in wall_clock:
-        take(rest, path.split("/"), timings)
+        take(rest, path.split("."), timings)
     return rest, timings
 
 
@@ -121,3 +122,16 @@ def write_metrics(path: str | os.PathLike, metrics: dict, wall_clock: list[str])
     path = Path(path)
     write_json(path, rest)
     write_json(TIMINGS_DIR / path.relative_to("metrics"), timings)
+
+
+def save_png(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
+    """Write a matplotlib figure as PNG atomically, without the matplotlib version in its
+    metadata (so figures are byte-stable across patch releases), close it, return the path."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None})
+    plt.close(fig)
+    return path

@@ -25,7 +25,7 @@ import hashlib
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +36,7 @@ from latentcgan.config import ModelParams, TrainParams, to_dict
 from latentcgan.errors import InputError
 from latentcgan.files import atomic_path
 from latentcgan.hardware import resolve_device
-from latentcgan.learning import losses
+from latentcgan.learning import hard_negatives, losses
 from latentcgan.learning.models import (
     Discriminator,
     LatentModel,
@@ -47,7 +47,7 @@ from latentcgan.learning.quality import build_quality_set, evaluate_quality
 from latentcgan.world.conditions import conditions
 from latentcgan.world.dataset import Dataset
 from latentcgan.world.regions import region_boxes
-from latentcgan.world.scene import Scene
+from latentcgan.world.scene import Condition, Scene, scale_joints
 
 VARIANTS = ("full", "no_map", "no_col")
 #: Start/goal postures keep this distance to the shelf and the floor (paper: 5 cm).
@@ -86,6 +86,13 @@ class TrainingData:
     near_region: tuple[torch.Tensor, torch.Tensor]  # free, flange within REGION_NEAR of a box
     endpoints: tuple[torch.Tensor, torch.Tensor]  # free, flange in a box, >= 5 cm clearance
     fingerprint: str
+    condition_of: list[Condition] = field(default_factory=list)  # (C,) shelf of each column
+    # extension (path distillation): target curves, scaled, and their per-column pools
+    path_start: torch.Tensor | None = None  # (P, 6)
+    path_goal: torch.Tensor | None = None  # (P, 6)
+    path_target: torch.Tensor | None = None  # (P, points, 6)
+    paths: tuple[torch.Tensor, torch.Tensor] | None = None
+    path_has: torch.Tensor | None = None  # (C,) bool: the column has targets
 
 
 def _pools(mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -102,8 +109,11 @@ def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     return np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=-1)
 
 
-def prepare_data(dataset: Dataset, depth_table: np.ndarray) -> TrainingData:
-    """Tensors and index pools from the dataset and the (495, 60, 80) depth table."""
+def prepare_data(
+    dataset: Dataset, depth_table: np.ndarray, path_targets: dict | None = None
+) -> TrainingData:
+    """Tensors and index pools from the dataset and the (495, 60, 80) depth table (and the
+    ``data/path_targets.npz`` arrays for path distillation, if given)."""
     grid = {g.index: g for g in conditions("train")}
     missing = [int(i) for i in dataset.condition_index if int(i) not in grid]
     if missing:
@@ -126,7 +136,25 @@ def prepare_data(dataset: Dataset, depth_table: np.ndarray) -> TrainingData:
     h = hashlib.sha256()
     for arr in (dataset.joints_scaled, dataset.clearance, dataset.shelf_collision, depth.numpy()):
         h.update(np.ascontiguousarray(arr).tobytes())
+    if path_targets is not None:
+        for key in ("condition_index", "start", "goal", "targets"):
+            h.update(np.ascontiguousarray(path_targets[key]).tobytes())
+    paths = {}
+    if path_targets is not None:
+        column = {int(ci): col for col, ci in enumerate(dataset.condition_index)}
+        cols = np.array([column.get(int(ci), -1) for ci in path_targets["condition_index"]])
+        member = np.zeros((len(cols), len(column)), dtype=bool)
+        member[np.flatnonzero(cols >= 0), cols[cols >= 0]] = True
+        f32 = lambda a: torch.from_numpy(np.asarray(scale_joints(a), np.float32))  # noqa: E731
+        paths = {
+            "path_start": f32(path_targets["start"]),
+            "path_goal": f32(path_targets["goal"]),
+            "path_target": f32(path_targets["targets"]),
+            "paths": _pools(member),
+            "path_has": torch.from_numpy(member.any(axis=0)),
+        }
     return TrainingData(
+        **paths,
         x=torch.from_numpy(np.asarray(dataset.joints_scaled, np.float32)),
         depth=depth,
         clearance=torch.from_numpy(np.asarray(dataset.clearance, np.float32)),
@@ -136,6 +164,7 @@ def prepare_data(dataset: Dataset, depth_table: np.ndarray) -> TrainingData:
         near_region=_pools(free & near),
         endpoints=_pools(free & inside & clear),
         fingerprint=h.hexdigest()[:16],
+        condition_of=[grid[int(ci)].condition for ci in dataset.condition_index],
     )
 
 
@@ -158,6 +187,11 @@ class Batch:
     line_a: torch.Tensor  # (L, 6) scaled endpoint postures of the line points
     line_b: torch.Tensor
     line_t: torch.Tensor  # (L, 1)
+    # extension (path distillation), None when off
+    path_start: torch.Tensor | None = None  # (M, 6) scaled
+    path_goal: torch.Tensor | None = None  # (M, 6)
+    path_target: torch.Tensor | None = None  # (M, points, 6)
+    path_index: torch.Tensor | None = None  # (M,) into K
 
 
 def sample_batch(
@@ -195,9 +229,22 @@ def sample_batch(
         line_b=data.x[bb],
         line_t=t,
     )
+    if params.lambda_path > 0 and data.paths is not None:
+        m = min(params.path_batch, b)
+        c_path = c_of[:m]
+        keep = data.path_has[c_path]  # conditions without a target curve are left out
+        pick = _draw(data.paths, c_path, gen)[keep]
+        batch.path_start = data.path_start[pick]
+        batch.path_goal = data.path_goal[pick]
+        batch.path_target = data.path_target[pick]
+        batch.path_index = index[:m][keep]
     if str(device) == "cpu":
         return batch
-    return Batch(**{f.name: getattr(batch, f.name).to(device) for f in dataclasses.fields(batch)})
+    moved = {}
+    for f in dataclasses.fields(batch):
+        value = getattr(batch, f.name)
+        moved[f.name] = None if value is None else value.to(device)
+    return Batch(**moved)
 
 
 # --------------------------------------------------------------------------------------- state
@@ -214,6 +261,7 @@ class TrainState:
     opt_c: torch.optim.Optimizer | None
     rng: torch.Generator
     step: int = 0
+    hard: hard_negatives.HardNegatives | None = None  # extension: the replay buffer
 
     def modules(self) -> dict[str, torch.nn.Module]:
         mods = {
@@ -232,12 +280,15 @@ class TrainState:
         return opts
 
     def state_dict(self) -> dict:
-        return {
+        state = {
             "step": self.step,
             "rng": self.rng.get_state(),
             **{k: m.state_dict() for k, m in self.modules().items()},
             **{k: o.state_dict() for k, o in self.optimisers().items()},
         }
+        if self.hard is not None:
+            state["hard_negatives"] = self.hard.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         self.step = int(state["step"])
@@ -246,6 +297,8 @@ class TrainState:
             m.load_state_dict(state[k])
         for k, o in self.optimisers().items():
             o.load_state_dict(state[k])
+        if self.hard is not None:
+            self.hard.load_state_dict(state["hard_negatives"])
 
 
 def init_state(
@@ -270,7 +323,14 @@ def init_state(
     if classifier is not None:
         opt_c = torch.optim.Adam(classifier.parameters(), lr=params.lr, betas=(0.9, 0.999))
     rng = torch.Generator().manual_seed(params.seed)
-    return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng)
+    hard = None
+    if params.hardneg_every > 0:
+        if depth is None:
+            raise ValueError("hard negatives need the training images (depth) to size the buffer")
+        hard = hard_negatives.HardNegatives.empty(
+            depth.shape[0], params.hardneg_buffer, params.seed
+        )
+    return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng, hard=hard)
 
 
 def learning_rate(params: TrainParams, step: int) -> float:
@@ -291,6 +351,15 @@ def lambda_map_at(params: TrainParams, step: int) -> float:
     return lo + 0.5 * (hi - lo) * (1.0 + math.cos(math.pi * frac))
 
 
+def line_ramp(params: TrainParams, step: int) -> float:
+    """Curriculum factor of lambda_line: 0 before ``line_start_step``, then a linear ramp."""
+    if step < params.line_start_step:
+        return 0.0
+    if params.line_ramp_steps <= 0:
+        return 1.0
+    return min(1.0, (step - params.line_start_step + 1) / params.line_ramp_steps)
+
+
 def warmup(params: TrainParams, step: int) -> float:
     """Ramp factor of lambda_GAN and lambda_col (1 without a warm-up)."""
     if params.col_warmup_steps <= 0:
@@ -298,8 +367,15 @@ def warmup(params: TrainParams, step: int) -> float:
     return min(1.0, step / params.col_warmup_steps)
 
 
-def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str, float]:
-    """One D update, one G/E update (and a classifier update); returns the metrics."""
+def train_step(
+    state: TrainState,
+    batch: Batch,
+    params: TrainParams,
+    data: TrainingData | None = None,
+    mining_scene: Scene | None = None,
+) -> dict[str, float]:
+    """One D update, one G/E update (and a classifier update); returns the metrics. ``data``
+    and ``mining_scene`` are needed only by the hard-negative extension."""
     g, e, d, clf = state.generator, state.encoder, state.discriminator, state.classifier
     idx = batch.index
     ramp = warmup(params, state.step)
@@ -329,6 +405,21 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
         lambda_col=params.lambda_col * ramp,
         lambda_col_shelf=params.lambda_col_shelf * ramp,
     )
+    hard = None
+    if state.hard is not None:
+        n_hard = max(1, round(params.batch_size * params.hardneg_fraction))
+        idx_h = idx[:n_hard]
+        z_h, x_h, shelf_h, valid_h = (
+            t.to(idx.device) for t in state.hard.draw(batch.cond.cpu()[idx_h.cpu()])
+        )
+        _, w_h = losses.switch_weights(
+            torch.zeros(len(x_h), device=idx.device),
+            shelf_h,
+            clearance_switch=params.clearance_switch,
+            lambda_col=params.lambda_col * ramp,
+            lambda_col_shelf=params.lambda_col_shelf * ramp,
+        )
+        hard = (idx_h, z_h, x_h, w_h * valid_h * params.lambda_hardneg_d, valid_h)
     for _ in range(params.d_steps):
         with torch.no_grad():
             fake = g(z, batch.depth, idx)
@@ -341,6 +432,12 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
             col_weight if use_col else None,
             lambda_gan=params.lambda_gan * max(ramp, 1e-3),
         )
+        if hard is not None:
+            l_hd, m_hd = losses.hard_negative_d_loss(
+                d.forward_features(hard[2], gates_d, hard[0])[:, 0], hard[3]
+            )
+            loss_d = loss_d + l_hd
+            metrics.update(m_hd)
         state.opt_d.zero_grad(set_to_none=True)
         loss_d.backward()
         state.opt_d.step()
@@ -370,14 +467,42 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
         )
         metrics.update(m)
         total = total + lam_map * l_map
-    if clf is not None and n_line and params.lambda_line > 0:
-        with torch.no_grad():
-            gates_c = clf.condition_features(batch.depth)
-        l_line, m = losses.line_collision_loss(
-            clf.forward_features(fake[:n_line], gates_c, idx[:n_line])[:, 0]
+    if params.lambda_path > 0 and batch.path_target is not None and len(batch.path_index):
+        m, points = batch.path_target.shape[:2]
+        pidx = batch.path_index
+        z_s = e.forward_features(batch.path_start, gates_e, pidx)
+        z_g = e.forward_features(batch.path_goal, gates_e, pidx)
+        t = torch.linspace(0.0, 1.0, points, device=z_s.device)[None, :, None]
+        z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
+        theta_line = g.forward_features(z_line, gates_g, pidx.repeat_interleave(points))
+        w = torch.ones(points, device=z_s.device)
+        w[0] = w[-1] = params.path_end_weight
+        l_path, m_path = losses.path_loss(theta_line.reshape(m, points, 6), batch.path_target, w)
+        metrics.update(m_path)
+        total = total + params.lambda_path * l_path
+    if hard is not None:
+        fake_h = g.forward_features(hard[1], gates_g, hard[0])
+        l_hg, m = losses.hard_negative_g_loss(
+            d.forward_features(fake_h, gates_d, hard[0])[:, 0], hard[4]
         )
         metrics.update(m)
-        total = total + params.lambda_line * l_line
+        total = total + params.lambda_hardneg_g * l_hg
+    lam_line = params.lambda_line * line_ramp(params, state.step)
+    if clf is not None and n_line and lam_line > 0:
+        with torch.no_grad():
+            gates_c = clf.condition_features(batch.depth)
+        fake_line = fake[:n_line]
+        if params.line_encoder_grad:  # the line's ends carry E's gradient
+            li = idx[:n_line]
+            za = e.forward_features(batch.line_a, gates_e, li).clamp(0, 1)
+            zb = e.forward_features(batch.line_b, gates_e, li).clamp(0, 1)
+            fake_line = g.forward_features(za + batch.line_t * (zb - za), gates_g, li)
+        l_line, m = losses.line_collision_loss(
+            clf.forward_features(fake_line, gates_c, idx[:n_line])[:, 0]
+        )
+        metrics.update(m)
+        total = total + lam_line * l_line
+        metrics["train/lambda_line"] = lam_line
     state.opt_ge.zero_grad(set_to_none=True)
     total.backward()
     state.opt_ge.step()
@@ -386,6 +511,25 @@ def train_step(state: TrainState, batch: Batch, params: TrainParams) -> dict[str
     metrics["train/encoder_code_min_face_distance"] = float(
         torch.minimum(z_free, 1 - z_free).detach().min(dim=1).values.median()
     )
+    if state.hard is not None and state.step % params.hardneg_every == 0:
+        if data is None or mining_scene is None:
+            raise ValueError("hard negatives need train_step(..., data=, mining_scene=)")
+        metrics.update(
+            hard_negatives.mine(
+                state.hard,
+                g,
+                e,
+                [t.detach() for t in gates_g],
+                [t.detach() for t in gates_e],
+                batch.cond.cpu(),
+                data.endpoints,
+                data.x,
+                data.condition_of,
+                mining_scene,
+                params.hardneg_pairs,
+                params.hardneg_points,
+            )
+        )
 
     # ---- extension: the collision classifier on the labels
     if clf is not None:
@@ -455,16 +599,20 @@ def train(
     checkpoint: str | Path,
     *,
     stop_after: int | None = None,
+    path_targets: dict | None = None,
 ) -> dict:
     """Train one variant; write the model, DVCLive logs and resume checkpoints; return metrics.
 
     ``stop_after`` ends the run after that many steps *of this call* as if it were killed right
-    after a checkpoint (tests of resume).
+    after a checkpoint (tests of resume). ``path_targets``: the ``data/path_targets.npz`` arrays,
+    used when ``lambda_path`` > 0.
     """
     torch.set_num_threads(params.threads)
     params = variant_params(params, variant)
     device = resolve_device(params.device, "train.device")
-    data = prepare_data(dataset, depth_table)
+    if params.lambda_path > 0 and path_targets is None:
+        raise InputError("params key train.lambda_path > 0 needs data/path_targets.npz")
+    data = prepare_data(dataset, depth_table, path_targets if params.lambda_path > 0 else None)
     # the device is not part of the fingerprint: a run may resume on another device
     fp = _fingerprint(
         model_params, dataclasses.replace(params, device="cpu"), variant, data.fingerprint
@@ -520,9 +668,10 @@ def train(
     log_every = max(1, min(50, params.validate_every))
     for mod in state.modules().values():
         mod.train()
+    mining_scene = Scene() if state.hard is not None else None
     while state.step < params.steps:
         batch = sample_batch(data, params, state.rng, device)
-        m = train_step(state, batch, params)
+        m = train_step(state, batch, params, data, mining_scene)
         for k, v in m.items():
             acc.setdefault(k, []).append(v)
         step = state.step
