@@ -170,6 +170,7 @@ stages:
           cache: false
           x: iteration
           y: relative_cost
+          template: lines_by_objective  # .dvc/plots/: a line per objective, log y
   timing:
     # Wall-clock timings: metrics/timing.json records the machine; rerun with
     # `dvc repro -f timing` (or --no-run-cache) to measure afresh instead of restoring.
@@ -205,6 +206,7 @@ stages:
           cache: false
           x: difficulty_checks
           y: time_ms
+          template: points_by_method  # .dvc/plots/: a colour per method, log y
   export:
     # Sample trajectories (src/latentcgan/experiments/sample_exports.py): every test query of the first
     # export.conditions test conditions, straight latent line and optimised, CAG, TOPP-RA.
