@@ -280,6 +280,36 @@ stages:
       - reports/figures/trajectory.png:
           cache: false
 plots:
+  # the validation curves of the three variants overlaid, one plot per quality metric
+  - variants_generated_colliding:
+      title: "(a) G(z, c) colliding, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/a/generated_any.tsv: generated_any
+        logs/train/no_map/plots/metrics/eval/a/generated_any.tsv: generated_any
+        logs/train/no_col/plots/metrics/eval/a/generated_any.tsv: generated_any
+  - variants_flange_error:
+      title: "(b) flange reconstruction, median cm, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/b/median_cm.tsv: median_cm
+        logs/train/no_map/plots/metrics/eval/b/median_cm.tsv: median_cm
+        logs/train/no_col/plots/metrics/eval/b/median_cm.tsv: median_cm
+  - variants_line_success:
+      title: "(c) straight-line success, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/c/success.tsv: success
+        logs/train/no_map/plots/metrics/eval/c/success.tsv: success
+        logs/train/no_col/plots/metrics/eval/c/success.tsv: success
+  - variants_line_colliding:
+      title: "(d) colliding fraction along the lines, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+        logs/train/no_map/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+        logs/train/no_col/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+  # every DVCLive curve of each variant, one plot per file
   - logs/train/full/plots/metrics:
       x: step
   - logs/train/no_map/plots/metrics:
