@@ -372,8 +372,9 @@ def viewer_section(figures: Path = FIGURES) -> str:
     if not shots:
         return "\n".join(out + ["(no screenshots: `make screenshots` takes them.)", ""])
     out += [
-        "Screenshots of the Rerun viewer (rerun-sdk's own viewer, headless; `make screenshots`), "
-        "taken from the recordings of a run of this pipeline:",
+        "Screenshots of the Rerun viewer (rerun-sdk's own viewer, headless, time cursor "
+        "half-way), taken by `make screenshots` from `logs/rerun/` and `exports/` (committed "
+        "by hand: they are not outputs of this stage and may be from an earlier run):",
         "",
     ]
     for name, text in shots:

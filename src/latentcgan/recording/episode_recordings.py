@@ -4,10 +4,10 @@ The robot, shelf, depth image and path logging are ``record_rerun``'s functions;
 adds only what an evaluation episode has beyond a trajectory: the colliding postures (red
 markers at their flange positions, labelled with the waypoint and the collision kinds, and a
 per-waypoint ``path/colliding`` series with the shelf clearance; on the ``time`` timeline, a
-large labelled red marker at the flange while the posture under the cursor collides,
-``world/colliding_now``) and a text panel with the query and the verdict. The robot moves
-along the generated path on the ``time`` timeline at a nominal 10 ms per waypoint (the path is
-not time-parameterised); every per-waypoint series is on that timeline too.
+red label with the collision kinds at the flange while the posture under the cursor
+collides, ``world/colliding_now``) and a text panel with the query and the verdict. The robot
+moves along the generated path on the ``time`` timeline at a nominal 10 ms per waypoint (the
+path is not time-parameterised); every per-waypoint series is on that timeline too.
 """
 
 from __future__ import annotations
@@ -83,7 +83,8 @@ def log_collisions(rec, scene: Scene, e) -> None:
             ),
             static=True,
         )
-    # the posture under the time cursor, when it collides: a large red marker at its flange
+    # the posture under the time cursor, when it collides: a red label with the collision kinds
+    # at its flange (the point itself is hidden in the wrist; the label is what shows)
     time = waypoint_times(len(e.colliding))
     flange_all = scene.flange_position(e.joint_path)
     lengths = e.colliding.astype(np.int64)
@@ -94,7 +95,7 @@ def log_collisions(rec, scene: Scene, e) -> None:
         columns=[
             *rr.Points3D.columns(positions=flange_all[bad]).partition(lengths),
             *rr.Points3D.columns(
-                radii=np.full(len(bad), 0.035), colors=[[255, 40, 40]] * len(bad), labels=labels
+                radii=np.full(len(bad), 0.03), colors=[[255, 40, 40]] * len(bad), labels=labels
             ).partition(lengths),
         ],
         recording=rec,
