@@ -11,11 +11,11 @@ EGL first, OSMesa second. EGL and the software rasteriser come from Debian's ``l
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import subprocess
 import sys
+import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -112,8 +112,15 @@ def render_scene(
             errors = [f"{here} (in process): {type(exc).__name__}: {exc}"]
     else:
         errors = []
+    with tempfile.TemporaryDirectory() as tmp:
+        return _render_in_child(condition, theta, height, width, view, backends, errors, tmp)
+
+
+def _render_in_child(condition, theta, height, width, view, backends, errors, tmp) -> Render:
+    out = Path(tmp) / "image.npy"
     request = json.dumps(
-        {"condition": condition, "theta": theta, "height": height, "width": width, **asdict(view)}
+        {"condition": condition, "theta": theta, "height": height, "width": width, "out": str(out)}
+        | asdict(view)
     )
     for backend in backends:
         env = dict(os.environ, MUJOCO_GL=backend)
@@ -131,8 +138,8 @@ def render_scene(
         except subprocess.TimeoutExpired:
             errors.append(f"{backend}: no image within {CHILD_TIMEOUT_S} s")
             continue
-        if done.returncode == 0:
-            return Render(np.load(io.BytesIO(done.stdout)), backend)
+        if done.returncode == 0 and out.is_file():
+            return Render(np.load(out), backend)
         tail = done.stderr.decode(errors="replace").strip().splitlines()
         errors.append(f"{backend}: {tail[-1] if tail else f'exit {done.returncode}'}")
     return Render(None, None, "\n".join(errors))
@@ -144,7 +151,8 @@ def is_blank(image: np.ndarray, min_std: float = 8.0) -> bool:
 
 
 def _child() -> None:
-    """Child side of :func:`render_scene`: a JSON request on stdin, an ``.npy`` on stdout."""
+    """Child side of :func:`render_scene`: a JSON request on stdin, the image as ``.npy`` at
+    the request's ``out``."""
     request = json.loads(sys.stdin.read())
     if _backend_here() is None:
         sys.exit(f"MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} gave no off-screen OpenGL context")
@@ -154,9 +162,7 @@ def _child() -> None:
     image = _render_here(
         tuple(request["condition"]), request["theta"], request["height"], request["width"], view
     )
-    buffer = io.BytesIO()
-    np.save(buffer, image)
-    sys.stdout.buffer.write(buffer.getvalue())
+    np.save(request["out"], image)
 
 
 if __name__ == "__main__":
