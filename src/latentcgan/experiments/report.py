@@ -363,8 +363,9 @@ SCREENSHOTS = (
     (
         "rerun_episode.png",
         "an evaluated episode (`logs/rerun/evaluate_full/`) with colliding postures: red markers "
-        "at the flange of every colliding posture, a large labelled one while the posture under "
-        "the cursor collides, the start (green) and goal (blue) regions; the verdict, the joint "
+        "at the flange of every colliding posture, a red label with the collision kinds while the "
+        "posture under the cursor collides, the start (green) and goal (blue) regions; the "
+        "verdict, the joint "
         "path, the colliding flag and the shelf clearance per waypoint on the right",
     ),
     (
