@@ -59,9 +59,10 @@ experiment: install
 experiments-report: install
 	$(BIN)/python -m latentcgan.experiments.sweeps
 
-## make screenshots: the Rerun viewer, headless, on an exported trajectory and an evaluated episode
-## (from logs/rerun/ of `make repro`) -> reports/figures/rerun_{export,episode}.png. The viewer
-## renders with wgpu on Vulkan: Mesa's software rasteriser (lavapipe) where there is no GPU.
+## make screenshots: the Rerun viewer, headless, on an exported trajectory, an evaluated episode
+## and an exported MCAP (logs/rerun/, exports/ of `make repro`) ->
+## reports/figures/rerun_{export,episode,mcap}.png (commit them by hand). The viewer renders with
+## wgpu on Vulkan: Mesa's software rasteriser (lavapipe) where there is no GPU.
 SCREENSHOT_APT_PACKAGES := mesa-vulkan-drivers libvulkan1
 screenshots: install
 	$(call apt_ensure,$(SCREENSHOT_APT_PACKAGES),the headless Rerun viewer)
