@@ -101,4 +101,4 @@ def test_blueprints_start_on_time_with_the_eye_set(tmp_path):
         entities = {str(c.entity_path).rsplit("/", 1)[-1] for c in chunks}
         assert {"EyeControls3D", "time_panel", "selection_panel"} <= entities
         text = " ".join(str(c) for c in chunks if str(c.entity_path) == "/time_panel")
-        assert rrec.TIMELINE in text
+        assert "TimePanelBlueprint:timeline" in text and "TimePanelBlueprint:play_state" in text
