@@ -7,7 +7,11 @@ PROFILE ?=
 export DVC_NO_ANALYTICS := 1
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: repro test lint bench install experiment experiments-report
+.PHONY: repro test lint bench install experiment experiments-report system-packages screenshots plots
+
+# Debian packages the product needs: Mesa's EGL and software rasteriser, for MuJoCo's off-screen
+# render of the scene figure (src/latentcgan/world/render.py). Installed when missing and root.
+APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
 
 $(BIN)/.installed: pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -16,7 +20,18 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 
-install: $(BIN)/.installed
+# $(call apt_ensure,PACKAGES,WHAT): install the Debian packages that are missing (as root), or
+# say which to install
+apt_ensure = @command -v dpkg >/dev/null || exit 0; \
+	missing=$$(for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	[ -z "$$missing" ] && exit 0; \
+	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq $$missing; \
+	else echo "note: run 'sudo apt-get install $$missing' for $(2)"; fi
+
+system-packages:
+	$(call apt_ensure,$(APT_PACKAGES),off-screen scene renders)
+
+install: system-packages $(BIN)/.installed
 
 ## make repro [PROFILE=tiny|paper]: run every DVC stage (default: the CPU profile in params.yaml)
 repro: install
@@ -43,3 +58,17 @@ experiment: install
 
 experiments-report: install
 	$(BIN)/python -m latentcgan.experiments.sweeps
+
+## make screenshots: the Rerun viewer, headless, on an exported trajectory, an evaluated episode
+## and an exported MCAP (logs/rerun/, exports/ of `make repro`) ->
+## reports/figures/rerun_{export,episode,mcap}.png (commit them by hand). The viewer renders with
+## wgpu on Vulkan: Mesa's software rasteriser (lavapipe) where there is no GPU.
+SCREENSHOT_APT_PACKAGES := mesa-vulkan-drivers libvulkan1
+screenshots: install
+	$(call apt_ensure,$(SCREENSHOT_APT_PACKAGES),the headless Rerun viewer)
+	$(BIN)/python -m latentcgan.recording.viewer_screenshots
+
+## make plots: the DVC plots (training curves, optimisation convergence, cost growth) as one
+## self-contained page, dvc_plots/index.html, with Vega inlined from vl-convert-python: no network
+plots: install
+	$(BIN)/python -m latentcgan.experiments.offline_plots

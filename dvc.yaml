@@ -173,6 +173,7 @@ stages:
           cache: false
           x: iteration
           y: relative_cost
+          template: lines_by_objective  # .dvc/plots/: a line per objective, log y
   timing:
     # Wall-clock timings: metrics/timing.json records the machine; rerun with
     # `dvc repro -f timing` (or --no-run-cache) to measure afresh instead of restoring.
@@ -208,6 +209,7 @@ stages:
           cache: false
           x: difficulty_checks
           y: time_ms
+          template: points_by_method  # .dvc/plots/: a colour per method, log y
   export:
     # Sample trajectories (src/latentcgan/experiments/sample_exports.py): every test query of the first
     # export.conditions test conditions, straight latent line and optimised, CAG, TOPP-RA.
@@ -245,6 +247,8 @@ stages:
     deps:
       - pipeline/report.py
       - src/latentcgan/experiments/report.py
+      - src/latentcgan/world/render.py
+      - src/latentcgan/world/scene.py
       - src/latentcgan/experiments/evaluation.py
       - src/latentcgan/experiments/optimization.py
       - src/latentcgan/experiments/timing_race.py
@@ -278,6 +282,36 @@ stages:
       - reports/figures/trajectory.png:
           cache: false
 plots:
+  # the validation curves of the three variants overlaid, one plot per quality metric
+  - variants_generated_colliding:
+      title: "(a) G(z, c) colliding, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/a/generated_any.tsv: generated_any
+        logs/train/no_map/plots/metrics/eval/a/generated_any.tsv: generated_any
+        logs/train/no_col/plots/metrics/eval/a/generated_any.tsv: generated_any
+  - variants_flange_error:
+      title: "(b) flange reconstruction, median cm, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/b/median_cm.tsv: median_cm
+        logs/train/no_map/plots/metrics/eval/b/median_cm.tsv: median_cm
+        logs/train/no_col/plots/metrics/eval/b/median_cm.tsv: median_cm
+  - variants_line_success:
+      title: "(c) straight-line success, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/c/success.tsv: success
+        logs/train/no_map/plots/metrics/eval/c/success.tsv: success
+        logs/train/no_col/plots/metrics/eval/c/success.tsv: success
+  - variants_line_colliding:
+      title: "(d) colliding fraction along the lines, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+        logs/train/no_map/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+        logs/train/no_col/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+  # every DVCLive curve of each variant, one plot per file
   - logs/train/full/plots/metrics:
       x: step
   - logs/train/no_map/plots/metrics:
