@@ -39,7 +39,8 @@ def test_optimize_and_timing_stages(repo_copy):
     opt = json.loads((repo / "metrics/optimize.json").read_text())
     assert opt["queries"] == 6  # tiny: 2 test conditions x 3 queries
     assert set(opt["rows"]) >= {"none", "velocity", "acceleration", "jerk", "mix"}
-    assert "collision_term" in opt and opt["machine"]
+    assert "collision_term" in opt and "machine" not in opt  # wall clock is kept apart:
+    assert json.loads((repo / "metrics/timings/optimize.json").read_text())["machine"]
     table2 = (repo / "reports/table2.md").read_text()
     assert "1.16 ± 0.21" in table2 and "Mix of v, a, j" in table2
     assert (repo / "reports/figures/optimize_profiles.png").stat().st_size > 5_000

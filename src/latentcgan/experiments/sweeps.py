@@ -218,6 +218,7 @@ def scaling_points(rows: list[dict]) -> list[tuple[int, float | None, float, flo
 
 def plot_scaling(rows: list[dict], path: Path) -> Path | None:
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -235,6 +236,9 @@ def plot_scaling(rows: list[dict], path: Path) -> Path | None:
         ax.plot(xs, [100 * p[3] for p in sel], "^--", label="(d) colliding along lines × 100")
         ax.axhline(40, color="grey", lw=0.8, ls=":", label="issue 11 target (40 %)")
         ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xticks(sorted(set(xs)))
         ax.set_xlabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
