@@ -312,7 +312,7 @@ _FLAGS = {"type": "array", "items": {"type": "boolean"}}
 EPISODE_TYPES = (
     RecordType(
         "/evaluate/query",
-        "latentcgan.experiments.evaluation.Query",
+        "latentcgan.evaluate.Query",
         {
             "description": "The planning query of an episode and the depth image it was given.",
             "properties": {
@@ -332,7 +332,7 @@ EPISODE_TYPES = (
     ),
     RecordType(
         "/evaluate/path",
-        "latentcgan.experiments.evaluation.Path",
+        "latentcgan.evaluate.Path",
         {
             "description": "The straight latent line and the joint path G generated from it.",
             "properties": {
@@ -344,7 +344,7 @@ EPISODE_TYPES = (
     ),
     RecordType(
         "/evaluate/collisions",
-        "latentcgan.experiments.evaluation.Collisions",
+        "latentcgan.evaluate.Collisions",
         {
             "description": "Per posture of the path: collision kinds and shelf clearance (m).",
             "properties": {
@@ -358,7 +358,7 @@ EPISODE_TYPES = (
     ),
     RecordType(
         "/evaluate/result",
-        "latentcgan.experiments.evaluation.Result",
+        "latentcgan.evaluate.Result",
         {
             "description": "Verdict: success = collision_free and both reconstruction errors "
             "below the threshold; dense_free only for collision-free paths.",
