@@ -1,9 +1,14 @@
-"""DVC stage `train@<variant>`: models/<variant>/model.pt, logs/train/<variant>/, metrics/train/."""
+"""DVC stage `train@<variant>`: models/<variant>/model.pt, logs/train/<variant>/, metrics/train/.
+
+One process, or data-parallel under `torchrun --nproc_per_node N pipeline/train.py <variant>`
+(learning/distributed.py); only rank 0 writes.
+"""
 
 import sys
 
 from latentcgan.config import ModelParams, TrainParams, load_section
 from latentcgan.files import load_npz, write_metrics
+from latentcgan.learning.distributed import is_main_process
 from latentcgan.learning.train import train
 from latentcgan.world.dataset import load_dataset
 
@@ -19,4 +24,5 @@ if __name__ == "__main__":
         log_dir=f"logs/train/{variant}",
         checkpoint=f"checkpoints/{variant}/resume.pt",
     )
-    write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])
+    if is_main_process():
+        write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])

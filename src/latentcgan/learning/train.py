@@ -36,7 +36,7 @@ from latentcgan.config import ModelParams, TrainParams, to_dict
 from latentcgan.errors import InputError
 from latentcgan.files import atomic_path
 from latentcgan.hardware import resolve_device
-from latentcgan.learning import losses
+from latentcgan.learning import distributed, losses
 from latentcgan.learning.models import (
     Discriminator,
     LatentModel,
@@ -444,6 +444,18 @@ def as_latent_model(
     )
 
 
+def _read_resume(checkpoint: Path, fp: str) -> dict | None:
+    """The saved train state when ``checkpoint`` is from these params and data; a checkpoint
+    from other params or data is deleted (start afresh)."""
+    if not checkpoint.is_file():
+        return None
+    saved = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    if saved.get("fingerprint") == fp:
+        return saved["state"]
+    checkpoint.unlink()
+    return None
+
+
 def train(
     model_params: ModelParams,
     params: TrainParams,
@@ -464,6 +476,9 @@ def train(
     torch.set_num_threads(params.threads)
     params = variant_params(params, variant)
     device = resolve_device(params.device, "train.device")
+    ctx = distributed.init(device)  # torchrun: this rank's device; else the identity
+    device = ctx.device
+    distributed.check_params(params, ctx)
     data = prepare_data(dataset, depth_table)
     # the device is not part of the fingerprint: a run may resume on another device
     fp = _fingerprint(
@@ -474,15 +489,13 @@ def train(
         mod.to(device)  # in place: the optimisers keep their parameters
     checkpoint = Path(checkpoint)
     resumed_from = 0
-    if checkpoint.is_file():
-        saved = torch.load(checkpoint, map_location="cpu", weights_only=False)
-        if saved.get("fingerprint") == fp:
-            state.load_state_dict(saved["state"])  # Adam moves its state to the params' device
-            resumed_from = state.step
-        else:
-            checkpoint.unlink()  # other params or data: start afresh
+    saved = ctx.broadcast(_read_resume(checkpoint, fp) if ctx.is_main else None)  # rank 0's
+    if saved is not None:
+        state.load_state_dict(saved)  # Adam moves its state to the params' device
+        resumed_from = state.step
+    distributed.prepare(state.modules(), state.optimisers().values(), ctx)
     live = None
-    if log_dir is not None:
+    if log_dir is not None and ctx.is_main:
         from dvclive import Live
 
         log_dir = Path(log_dir)
@@ -512,7 +525,12 @@ def train(
     )
     start = time.perf_counter()
     bar = tqdm(
-        total=params.steps, initial=state.step, desc=f"train {variant}", unit="step", smoothing=0.05
+        total=params.steps,
+        initial=state.step,
+        desc=f"train {variant}",
+        unit="step",
+        smoothing=0.05,
+        disable=not ctx.is_main,
     )
     acc: dict[str, list[float]] = {}
     last_val: dict[str, float] = {}
@@ -521,13 +539,13 @@ def train(
     for mod in state.modules().values():
         mod.train()
     while state.step < params.steps:
-        batch = sample_batch(data, params, state.rng, device)
+        batch = distributed.shard_batch(sample_batch(data, params, state.rng, device), ctx)
         m = train_step(state, batch, params)
         for k, v in m.items():
             acc.setdefault(k, []).append(v)
         step = state.step
         if step % log_every == 0 or step == params.steps:
-            means = {k: float(np.mean(v)) for k, v in acc.items()}
+            means = ctx.mean({k: float(np.mean(v)) for k, v in acc.items()})
             acc.clear()
             bar.set_postfix(
                 {
@@ -540,7 +558,7 @@ def train(
                 live.step = step
                 for k, v in means.items():
                     live.log_metric(k, v)
-        if step % params.validate_every == 0 or step == params.steps:
+        if (step % params.validate_every == 0 or step == params.steps) and ctx.is_main:
             last_val = evaluate_quality(
                 as_latent_model(state, model_params, params, variant), val_set, scene
             )
@@ -552,14 +570,17 @@ def train(
                     if k != "conditions":
                         live.log_metric(f"eval/{k}", v)
                 live.make_summary()
-        if step % params.checkpoint_every == 0 and step < params.steps:
+        if step % params.checkpoint_every == 0 and step < params.steps and ctx.is_main:
             _save_torch(checkpoint, {"fingerprint": fp, "state": state.state_dict()})
         bar.update(1)
         if stop_at is not None and step >= stop_at and step < params.steps:
-            _save_torch(checkpoint, {"fingerprint": fp, "state": state.state_dict()})
+            if ctx.is_main:
+                _save_torch(checkpoint, {"fingerprint": fp, "state": state.state_dict()})
             bar.close()
             return {"interrupted_at": step}
     bar.close()
+    if not ctx.is_main:
+        return {"variant": variant, "steps": params.steps, "rank": ctx.rank}
     elapsed = time.perf_counter() - start
     model = as_latent_model(state, model_params, params, variant)
     save_model(out_model, model, extra={"rng": state.rng.get_state(), "fingerprint": fp})
