@@ -35,6 +35,7 @@ stages:
       deps:
         - pipeline/train.py
         - src/latentcgan/learning/train.py
+        - src/latentcgan/learning/distributed.py
         - src/latentcgan/hardware.py
         - src/latentcgan/learning/models.py
         - src/latentcgan/learning/losses.py
