@@ -79,6 +79,25 @@ def test_a_batch_that_does_not_split_is_refused():
     distributed.check_params(dataclasses.replace(PARAMS, batch_size=30), distributed.SINGLE)
 
 
+def test_one_process_trains_exactly_the_plain_loop(tiny_files, tmp_path):
+    """Without torchrun every hook is the identity: train() gives bit for bit the weights of
+    the bare init_state / sample_batch / train_step loop (the code path before DDP existed)."""
+    ds, depth = load_dataset(tiny_files / "dataset"), np.load(tiny_files / "depth.npy")
+    d = tmp_path / "one"
+    T.train(MODEL, PARAMS, "full", ds, depth, d / "model.pt", None, d / "resume.pt")
+    data = T.prepare_data(ds, depth)
+    state = T.init_state(MODEL, PARAMS, data.depth)
+    for mod in state.modules().values():
+        mod.train()
+    while state.step < PARAMS.steps:
+        T.train_step(state, T.sample_batch(data, PARAMS, state.rng), PARAMS)
+    model = load_model(d / "model.pt")
+    for net in ("generator", "encoder", "discriminator"):
+        saved, plain = getattr(model, net).state_dict(), getattr(state, net).state_dict()
+        assert saved.keys() == plain.keys()
+        assert all(torch.equal(saved[k], plain[k]) for k in saved), net
+
+
 def _torchrun(tiny_files, out: Path, **job) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     spec = {
