@@ -192,11 +192,13 @@ def prepare(modules: dict[str, torch.nn.Module], optimisers, ctx: Context) -> No
         return
     with torch.no_grad():
         for mod in modules.values():
-            tensors = [*mod.parameters(), *mod.buffers()]
-            flat = _flatten_dense_tensors([t.data for t in tensors])
-            dist.broadcast(flat, src=0)
-            for t, src in zip(tensors, _unflatten_dense_tensors(flat, tensors), strict=True):
-                t.data.copy_(src)
+            every = [t.data for t in (*mod.parameters(), *mod.buffers())]
+            for dtype in sorted({t.dtype for t in every}, key=str):  # one message per dtype
+                tensors = [t for t in every if t.dtype == dtype]
+                flat = _flatten_dense_tensors(tensors)
+                dist.broadcast(flat, src=0)
+                for t, src in zip(tensors, _unflatten_dense_tensors(flat, tensors), strict=True):
+                    t.copy_(src)
     for opt in optimisers:
         params = [p for group in opt.param_groups for p in group["params"]]
         ids = {id(p) for p in params}
