@@ -36,6 +36,7 @@ stages:
         - pipeline/train.py
         - src/latentcgan/learning/train.py
         - src/latentcgan/learning/hard_negatives.py
+        - src/latentcgan/learning/distributed.py
         - src/latentcgan/hardware.py
         - src/latentcgan/learning/models.py
         - src/latentcgan/learning/losses.py
