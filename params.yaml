@@ -128,6 +128,7 @@ trajectory:
   limit_tolerance: 1.0e-06
   knot_step: 0.05
   max_refinements: 6
+  clearance: 0.01
 # One query end to end (config.PlanParams): `latentcgan plan` defaults and the export stage.
 plan:
   steps: 200

@@ -165,10 +165,18 @@ def _add_plan(sub) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="OMPL seed (RRT-Connect, CAG)")
     p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="planner time cap")
+    p.add_argument(
+        "--clearance",
+        type=float,
+        default=None,
+        metavar="M",
+        help="margin (m) every sample keeps to shelf, floor and pedestal (default 0.01)",
+    )
     p.set_defaults(func=_cmd_plan)
 
 
 def _cmd_plan(args) -> int:
+    import dataclasses
     import hashlib
 
     from latentcgan.config import PlanParams, TrajectoryParams
@@ -197,6 +205,11 @@ def _cmd_plan(args) -> int:
         raise InputError(f"--timeout {args.timeout}: expected a positive number of seconds")
     if args.iterations < 0:
         raise InputError(f"--iterations {args.iterations}: expected >= 0")
+    traj_params = TrajectoryParams()
+    if args.clearance is not None:
+        if not (np.isfinite(args.clearance) and 0 <= args.clearance < 0.15):
+            raise InputError(f"--clearance {args.clearance}: expected a distance in [0, 0.15) m")
+        traj_params = dataclasses.replace(traj_params, clearance=float(args.clearance))
     out = _output_path(args.out, ".mcap", "--out")
     rrd = _output_path(args.rrd, ".rrd", "--rrd") if args.rrd else None
     model = None
@@ -205,10 +218,9 @@ def _cmd_plan(args) -> int:
 
         model = load_model(_model_file(args.model))
     scene = Scene(condition)
-    start, goal = check_query(scene, start, goal)
+    start, goal = check_query(scene, start, goal, traj_params.clearance)
     depth = scene.depth_image()
     params = PlanParams(timeout_s=float(args.timeout), seed=args.seed, iterations=args.iterations)
-    traj_params = TrajectoryParams()
     try:
         solution = solve_query(
             scene, start, goal, args.planner, args.objective, model, depth, params, traj_params

@@ -290,6 +290,11 @@ class TrajectoryParams:
     """Largest joint step (rad) between spline knots; halved when the spline leaves the path."""
     max_refinements: int = 6
     """Re-timings / knot halvings before a path counts as impossible to time."""
+    clearance: float = 0.01
+    """Clearance margin (m): every sample keeps at least this distance to the shelf, the floor
+    and the pedestal (MuJoCo's exact distances); the planners plan under the same margin, and
+    start/goal postures closer than it are refused (calibration and tracking error of a real
+    UR5e)."""
 
     def validate(self) -> None:
         for key in ("velocity_limit", "acceleration_limit", "sample_rate_hz", "collision_step"):
@@ -299,6 +304,8 @@ class TrajectoryParams:
             raise InputError("params keys trajectory.limit_tolerance in [0, 0.1), knot_step > 0")
         if self.max_refinements < 0:
             raise InputError("params key trajectory.max_refinements: expected >= 0")
+        if not 0.0 <= self.clearance < 0.15:
+            raise InputError(f"params key trajectory.clearance={self.clearance!r}: expected [0, 0.15) m")
 
 
 @dataclass(frozen=True)

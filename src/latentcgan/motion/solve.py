@@ -69,6 +69,8 @@ class Solution:
     cag_stretches: int = 0
     latent_path: np.ndarray | None = None  # (T, 6) in [0, 1]^6 for the latent planner
     extra: dict[str, str] = field(default_factory=dict)
+    clearance_margin: float = 0.0  # m, kept by every sample to shelf, floor and pedestal
+    min_env_clearance: float = 0.15  # over the samples, robot-floor/pedestal distance (m)
 
     def summary(self) -> str:
         """The few lines ``latentcgan plan`` prints."""
@@ -88,15 +90,18 @@ class Solution:
             f"{t.velocity_limit.max():.4g} rad/s",
             f"peak accel:      {t.peak_acceleration_fraction:.3f} of "
             f"{t.acceleration_limit.max():.4g} rad/s^2",
-            f"min clearance:   {self.min_clearance * 100:.1f} cm to the shelf (samples)",
+            f"min clearance:   {self.min_clearance * 100:.1f} cm to the shelf, "
+            f"{self.min_env_clearance * 100:.1f} cm to floor/pedestal (samples; margin "
+            f"{self.clearance_margin * 100:g} cm)",
             f"planning time:   {self.planning_s * 1e3:.1f} ms (+ {self.timing_s * 1e3:.0f} ms "
             "TOPP-RA and checks)",
         ]
         return "\n".join(lines)
 
 
-def check_query(scene: Scene, start, goal) -> tuple[np.ndarray, np.ndarray]:
-    """Validate start and goal (range, NaN, shape) and that neither collides; radians (6,)."""
+def check_query(scene: Scene, start, goal, clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Validate start and goal (range, NaN, shape), that neither collides and that both keep
+    ``clearance`` (m) to the shelf, floor and pedestal; radians (6,)."""
     start = validate_postures(start, "start")[0]
     goal = validate_postures(goal, "goal")[0]
     for what, q in (("start", start), ("goal", goal)):
@@ -115,6 +120,15 @@ def check_query(scene: Scene, start, goal) -> tuple[np.ndarray, np.ndarray]:
             raise InputError(
                 f"{what} posture collides ({', '.join(kinds)}) at condition "
                 f"{c.x:g},{c.y:g},{c.h:g}; expected a collision-free posture"
+            )
+        nearest = min(float(r.clearance), float(r.env_clearance))
+        if nearest < clearance:
+            what_obstacle = "shelf" if r.clearance <= r.env_clearance else "floor/pedestal"
+            c = scene.condition
+            raise InputError(
+                f"{what} posture is {nearest * 1e3:.1f} mm from the {what_obstacle} at condition "
+                f"{c.x:g},{c.y:g},{c.h:g}; expected at least the clearance margin "
+                f"{clearance * 1e3:g} mm"
             )
     return start, goal
 
@@ -143,8 +157,11 @@ def solve_query(
         raise InputError(f"objective {objective!r}: expected one of {', '.join(OBJECTIVES)}")
     if planner == "rrtconnect" and objective != "none":
         raise InputError(f"objective {objective!r} needs --planner latent (RRT-Connect has none)")
-    start, goal = check_query(scene, start, goal)
+    margin = trajectory_params.clearance
+    start, goal = check_query(scene, start, goal, margin)
     from latentcgan.planning.repair import cag_repair, plan_ompl
+
+    base_scene, scene = scene, scene.with_clearance(margin)  # planners keep the margin
 
     latent = None
     extra: dict[str, str] = {}
@@ -199,7 +216,7 @@ def solve_query(
             # replaces every stretch of the (densified) path closer than the margin by a fresh
             # RRT-Connect bridge, and the result is re-timed.
             repair = cag_repair(
-                MarginScene(scene, params.retime_margin),
+                MarginScene(base_scene, margin + params.retime_margin),
                 densify(path, trajectory_params.knot_step),
                 start,
                 goal,
@@ -213,7 +230,8 @@ def solve_query(
             extra["retime_repairs"] = str(attempt + 1)
     timing_s = time.perf_counter() - t0
     stages.append("TOPP-RA (verified samples)")
-    clearance = float(np.min(scene.check(traj.position).clearance))
+    checked = base_scene.check(traj.position)
+    clearance = float(np.min(checked.clearance))
     return Solution(
         planner=planner,
         objective=objective,
@@ -227,4 +245,6 @@ def solve_query(
         cag_stretches=stretches,
         latent_path=latent,
         extra=extra,
+        clearance_margin=margin,
+        min_env_clearance=float(np.min(checked.env_clearance)),
     )

@@ -61,6 +61,7 @@ class Trajectory:
     sample_rate_hz: float
     refinements: int  # re-timings/densifications needed before the samples passed
     curve: str = "spline"  # "spline" (cubic, C2) or "pchip" (shape-preserving, C1)
+    clearance_margin: float = 0.0  # m to shelf, floor and pedestal that every sample keeps
 
     @property
     def duration(self) -> float:
@@ -197,7 +198,9 @@ def verify(
     Checks the samples: speeds and accelerations within the limits times
     ``1 + params.limit_tolerance``, positions within the joint ranges, start and goal exact with
     zero velocity, a uniform time grid, and no collision on the sampled polyline checked every
-    ``params.collision_step`` rad (``Scene.path_first_collision``).
+    ``params.collision_step`` rad (``Scene.path_first_collision``), where a posture closer than
+    ``params.clearance`` to the shelf, floor or pedestal counts as a collision
+    (``Scene.with_clearance``): every sample keeps the margin.
     """
     problems = []
     tol = 1.0 + params.limit_tolerance
@@ -219,19 +222,24 @@ def verify(
         problems.append("first/last sample differ from start/goal")
     if np.abs(traj.velocity[[0, -1]]).max() > 1e-9:
         problems.append("non-zero velocity at start or goal")
-    k = scene.path_first_collision(traj.position, params.collision_step)
+    # a collision on the clearance view: closer than the margin to shelf, floor or pedestal
+    margin = getattr(params, "clearance", 0.0)
+    k = scene.with_clearance(margin).path_first_collision(traj.position, params.collision_step)
     if k is not None:
-        problems.append(f"collision near t = {traj.time[k]:.3f} s")
+        within = f" (or within the {margin * 1e3:g} mm clearance margin)" if margin > 0 else ""
+        problems.append(f"collision{within} near t = {traj.time[k]:.3f} s")
     return problems
 
 
 def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) -> Trajectory:
     """TOPP-RA timing of a joint path (T, 6) radians, verified on its 500 Hz samples.
 
-    The path must be collision-free as a polyline (checked densely first). Raises
+    The path must be collision-free as a polyline, keeping ``params.clearance`` (checked
+    densely first). Raises
     :class:`TrajectoryError` when no timing passes :func:`verify` within ``max_refinements``.
     """
     path = deduplicate(validate_postures(path, "path"))
+    scene = scene.with_clearance(params.clearance)
     start, goal = path[0].copy(), path[-1].copy()
     vlim, alim = limits(params)
     rate = params.sample_rate_hz
@@ -240,7 +248,9 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
         raise TrajectoryError(f"the joint path collides between waypoints {k} and {k + 1}")
     if len(path) == 1:  # start == goal: a single sample
         z = np.zeros((1, 6))
-        return Trajectory(np.zeros(1), path, z, z.copy(), path, vlim, alim, rate, 0)
+        return Trajectory(
+            np.zeros(1), path, z, z.copy(), path, vlim, alim, rate, 0, "spline", params.clearance
+        )
 
     knot_step = params.knot_step
     knots = densify(path, knot_step)
@@ -258,7 +268,9 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
                 raise TrajectoryError("the spline does not end at the path's start/goal")
             q[end] = value
             qd[end] = 0.0
-        traj = Trajectory(t, q, qd, qdd, knots, vlim, alim, rate, attempt, curve)
+        traj = Trajectory(
+            t, q, qd, qdd, knots, vlim, alim, rate, attempt, curve, params.clearance
+        )
         problems = verify(scene, traj, start, goal, params)
         if not problems:
             return traj

@@ -437,6 +437,7 @@ def metadata(scene: Scene, traj: Trajectory, info: ExportInfo) -> dict[str, str]
         "sample_rate_hz": f"{traj.sample_rate_hz:.9g}",
         "duration_s": f"{traj.duration:.9g}",
         "samples": str(len(traj.time)),
+        "clearance_margin_m": f"{traj.clearance_margin:.9g}",
         "joint_names": ",".join(JOINT_NAMES),
         "time_parameterisation": (
             f"toppra TOPP-RA on a {traj.curve} through {len(traj.knots)} knots, "

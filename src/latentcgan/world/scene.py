@@ -15,6 +15,7 @@ carry no margin: with one, MuJoCo's capsule-cylinder path missed real self-penet
 
 from __future__ import annotations
 
+import copy
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -239,6 +240,10 @@ class Scene:
         self._bool_model = self.spec.compile()
         self._bool_model.geom_margin[:] = 0.0
         self._bool_data = mujoco.MjData(self._bool_model)
+        #: Clearance margin (m) of :meth:`collides`: 0 here; see :meth:`with_clearance`.
+        self.clearance_margin = 0.0
+        # shared with every with_clearance() view: its models and the current condition
+        self._shared = {"models": [self.model, self._bool_model], "views": {0.0: self}}
         m = self.model
         self.joint_qpos = np.array([m.joint(n).qposadr[0] for n in JOINT_NAMES])
         self.flange_site = m.site("attachment_site").id
@@ -266,10 +271,14 @@ class Scene:
         self.set_condition(condition)
 
     # ----------------------------------------------------------------------------- condition
+    @property
+    def condition(self) -> Condition:
+        return self._shared["condition"]
+
     def set_condition(self, condition: Condition) -> None:
-        """Move the shelf and its centre board (no recompilation)."""
-        self.condition = condition
-        for model in (self.model, self._bool_model):
+        """Move the shelf and its centre board (no recompilation); clearance views follow."""
+        self._shared["condition"] = condition
+        for model in self._shared["models"]:
             model.body_pos[self.shelf_body] = [condition.x, condition.y, 0.0]
             model.geom_pos[self.centre_geom] = [0.0, 0.0, condition.h - PANEL / 2]
 
@@ -319,10 +328,29 @@ class Scene:
         return result
 
     def collides(self, theta: np.ndarray) -> np.ndarray:
-        """Boolean (N,) any-kind collision; the fastest query (used by planners)."""
+        """Boolean (N,) any-kind collision; the fastest query (used by planners).
+
+        On a :meth:`with_clearance` view a posture also "collides" when it is closer than the
+        view's ``clearance_margin`` to the shelf, the floor or the pedestal.
+        """
         thetas = np.atleast_2d(np.asarray(theta, dtype=float))
         out = np.zeros(len(thetas), dtype=bool)
         m, d, qadr = self._bool_model, self._bool_data, self.joint_qpos
+        margin = self.clearance_margin
+        if margin > 0:
+            pair_kind = self.pair_kind
+            for i in range(len(thetas)):
+                d.qpos[qadr] = thetas[i]
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_collision(m, d)
+                if d.ncon == 0:
+                    continue
+                con = d.contact
+                g = con.geom
+                # self pairs carry no margin (distance < 0), shelf/floor/pedestal pairs < margin
+                limit = np.where(pair_kind[g[:, 0], g[:, 1]] == ROBOT, 0.0, margin)
+                out[i] = bool((con.dist < limit).any())
+            return out
         for i in range(len(thetas)):
             d.qpos[qadr] = thetas[i]
             mujoco.mj_kinematics(m, d)
@@ -330,6 +358,38 @@ class Scene:
             # margin 0: MuJoCo reports only pairs at (or, rarely, a hair above) zero distance
             out[i] = d.ncon > 0 and bool(d.contact.dist.min() < 0)
         return out
+
+    def with_clearance(self, margin: float) -> Scene:
+        """A view of this scene whose :meth:`collides` (and so ``path_first_collision``,
+        ``path_is_free``, ``is_free`` and every planner using them) counts a posture closer than
+        ``margin`` (m) to the shelf, floor or pedestal as a collision.
+
+        The distances are MuJoCo's exact contact distances (a copy of the margin-free model whose
+        shelf/floor/pedestal geoms carry ``margin``), not an inflated geometry. The view shares
+        the condition with this scene (``set_condition`` on either moves both) and everything
+        else; ``check``/``min_distance`` are unchanged. Views are cached per margin.
+        """
+        margin = float(margin)
+        if not np.isfinite(margin) or not 0.0 <= margin < ENV_MARGIN:
+            raise InputError(
+                f"clearance margin {margin!r} m: expected a distance in [0, {ENV_MARGIN}) m"
+            )
+        if margin == self.clearance_margin:
+            return self
+        views = self._shared["views"]
+        if margin not in views:
+            view = copy.copy(self)
+            model = self.spec.compile()
+            model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+            model.geom_margin[:] = 0.0
+            model.geom_margin[self.geom_category != ROBOT] = margin
+            view._bool_model = model
+            view._bool_data = mujoco.MjData(model)
+            view.clearance_margin = margin
+            self._shared["models"].append(model)
+            self.set_condition(self.condition)
+            views[margin] = view
+        return views[margin]
 
     def is_free(self, theta: np.ndarray) -> bool:
         """True when one posture (6,) has no collision of any kind."""
