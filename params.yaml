@@ -129,6 +129,8 @@ trajectory:
   knot_step: 0.05
   max_refinements: 6
   clearance: 0.01
+  smoothing: 2.0
+  parametrizer: spline
 # One query end to end (config.PlanParams): `latentcgan plan` defaults and the export stage.
 plan:
   steps: 200

@@ -295,6 +295,14 @@ class TrajectoryParams:
     and the pedestal (MuJoCo's exact distances); the planners plan under the same margin, and
     start/goal postures closer than it are refused (calibration and tracking error of a real
     UR5e)."""
+    smoothing: float = 2.0
+    """Gaussian smoothing of the knots before TOPP-RA, standard deviation in knots (0: off); kept
+    only where the smoothed polyline keeps the clearance (else half of it, else none). Removes
+    the generator's wiggles that made the time-optimal accelerations switch sign many times a
+    second."""
+    parametrizer: str = "spline"
+    """toppra parametrizer of the timed path: ``spline`` (C2 in time, bounded jerk) or
+    ``const_accel`` (piecewise-constant path acceleration: bang-bang joint accelerations)."""
 
     def validate(self) -> None:
         for key in ("velocity_limit", "acceleration_limit", "sample_rate_hz", "collision_step"):
@@ -304,8 +312,19 @@ class TrajectoryParams:
             raise InputError("params keys trajectory.limit_tolerance in [0, 0.1), knot_step > 0")
         if self.max_refinements < 0:
             raise InputError("params key trajectory.max_refinements: expected >= 0")
+        if self.parametrizer not in ("spline", "const_accel"):
+            raise InputError(
+                f"params key trajectory.parametrizer={self.parametrizer!r}: "
+                "expected spline or const_accel"
+            )
+        if not 0.0 <= self.smoothing <= 50.0:
+            raise InputError(
+                f"params key trajectory.smoothing={self.smoothing!r}: expected [0, 50]"
+            )
         if not 0.0 <= self.clearance < 0.15:
-            raise InputError(f"params key trajectory.clearance={self.clearance!r}: expected [0, 0.15) m")
+            raise InputError(
+                f"params key trajectory.clearance={self.clearance!r}: expected [0, 0.15) m"
+            )
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ def export_samples(
 ) -> dict:
     """Write the sample trajectories (see the module docstring); return the metrics dict."""
     from latentcgan.motion.solve import PlanningError, solve_query
-    from latentcgan.motion.trajectory import TrajectoryError
+    from latentcgan.motion.trajectory import TrajectoryError, smoothness
     from latentcgan.recording.solution_files import write_solution_files
     from latentcgan.recording.trajectory_mcap import ExportInfo, export_bytes
     from latentcgan.world.queries import load_queries
@@ -134,6 +134,8 @@ def export_samples(
                         "peak_velocity_fraction": round(t.peak_velocity_fraction, 6),
                         "peak_acceleration_fraction": round(t.peak_acceleration_fraction, 6),
                         "min_clearance_m": round(sol.min_clearance, 6),
+                        "min_env_clearance_m": round(sol.min_env_clearance, 6),
+                        **{k: round(v, 3) for k, v in smoothness(t).items()},
                     }
                 )
     write_json(
@@ -167,4 +169,13 @@ def export_samples(
             (e["peak_acceleration_fraction"] for e in ok), default=None
         ),
         "export/min_clearance_m": min((e["min_clearance_m"] for e in ok), default=None),
+        "export/min_env_clearance_m": min((e["min_env_clearance_m"] for e in ok), default=None),
+        "export/clearance_margin_m": trajectory_params.clearance,
+        "export/peak_jerk_rad_s3_max": max((e["peak_jerk_rad_s3"] for e in ok), default=None),
+        "export/peak_jerk_rad_s3_mean": (
+            float(np.mean([e["peak_jerk_rad_s3"] for e in ok])) if ok else None
+        ),
+        "export/accel_sign_changes_per_s_mean": (
+            float(np.mean([e["accel_sign_changes_per_s"] for e in ok])) if ok else None
+        ),
     }

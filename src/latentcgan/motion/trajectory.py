@@ -9,6 +9,12 @@ are checked on the *samples*:
 - TOPP-RA enforces the limits only at its grid points; between them the spline's curvature
   changes, so a sample may exceed a limit slightly. The limits handed to TOPP-RA are then
   tightened by the measured excess and the timing recomputed.
+- Smoothness: the densified knots are first smoothed (``smooth_knots``, ``params.smoothing``)
+  where the smoothed polyline keeps the clearance, and TOPP-RA's result is parametrised by a C2
+  spline in time (``params.parametrizer``): a generated path's wiggles otherwise made the
+  time-optimal accelerations switch sign many times a second (``smoothness`` measures it).
+- Clearance: every check runs on ``scene.with_clearance(params.clearance)``, so a sample closer
+  than the margin to the shelf, floor or pedestal counts as a collision.
 - The curve leaves the polyline between knots: the spline rings at corners and may leave the
   joint ranges where a generated path touches them; PCHIP stays inside the box spanned by two
   neighbouring knots (no overshoot) but costs ~25 % more time. The sampled trajectory is
@@ -32,6 +38,11 @@ from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene, validate_pos
 
 # toppra logs every solver step at INFO/DEBUG; its failures surface as return values here.
 logging.getLogger("toppra").setLevel(logging.WARNING)
+#: ``trajectory.parametrizer`` -> toppra's parametrizer. ``spline``: a C2 cubic spline in time
+#: through TOPP-RA's grid; ``const_accel`` (piecewise-constant path acceleration, the earlier
+#: default) gives bang-bang joint accelerations, peak jerk ~4,000 rad/s^3. The limits are
+#: re-checked on the samples either way.
+PARAMETRIZERS = {"spline": "ParametrizeSpline", "const_accel": "ParametrizeConstAccel"}
 
 
 class TrajectoryError(RuntimeError):
@@ -62,6 +73,7 @@ class Trajectory:
     refinements: int  # re-timings/densifications needed before the samples passed
     curve: str = "spline"  # "spline" (cubic, C2) or "pchip" (shape-preserving, C1)
     clearance_margin: float = 0.0  # m to shelf, floor and pedestal that every sample keeps
+    parametrizer: str = "spline"  # key of PARAMETRIZERS
 
     @property
     def duration(self) -> float:
@@ -76,6 +88,36 @@ class Trajectory:
     def peak_acceleration_fraction(self) -> float:
         """max_t,j |q̈_j(t)| / limit_j over the samples."""
         return float(np.max(np.abs(self.acceleration) / self.acceleration_limit))
+
+
+def smoothness(traj: Trajectory, deadband: float = 0.01) -> dict[str, float]:
+    """Jerk and acceleration chatter of a sampled trajectory.
+
+    ``peak_jerk_rad_s3``: max over joints and samples of the finite-difference jerk
+    |q̈(t + dt) - q̈(t)| / dt. ``accel_sign_changes_per_s``: per joint, the number of times the
+    acceleration changes sign (values within ``deadband`` x the acceleration limit of zero are
+    skipped, so rounding noise does not count), divided by the duration; the max over joints and
+    the mean over joints (``..._mean``).
+    """
+    a = traj.acceleration
+    if len(a) < 2:
+        return {
+            "peak_jerk_rad_s3": 0.0,
+            "accel_sign_changes_per_s": 0.0,
+            "accel_sign_changes_per_s_mean": 0.0,
+        }
+    jerk = np.abs(np.diff(a, axis=0)) * traj.sample_rate_hz
+    changes = []
+    for j in range(a.shape[1]):
+        col = a[:, j]
+        s = np.sign(col[np.abs(col) > deadband * traj.acceleration_limit[j]])
+        changes.append(int(np.count_nonzero(s[1:] != s[:-1])))
+    per_s = np.array(changes) / max(traj.duration, 1e-9)
+    return {
+        "peak_jerk_rad_s3": float(jerk.max()),
+        "accel_sign_changes_per_s": float(per_s.max()),
+        "accel_sign_changes_per_s_mean": float(per_s.mean()),
+    }
 
 
 def limits(params: TrajectoryParams) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +148,28 @@ def densify(path: np.ndarray, max_step: float) -> np.ndarray:
         t = np.arange(1, n + 1)[:, None] / n
         out.append(a + t * (b - a))
     return np.concatenate(out)
+
+
+def smooth_knots(knots: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing of a knot sequence (K, 6) along its index, ``sigma`` in knots.
+
+    The ends are padded by point reflection (2 q_0 - q_k), so the first and last knots stay
+    exactly where they are and a straight stretch stays straight; the result is clipped to the
+    joint ranges. ``sigma <= 0`` or fewer than 3 knots returns the knots unchanged.
+    """
+    knots = np.asarray(knots, dtype=float)
+    if sigma <= 0 or len(knots) < 3:
+        return knots
+    from scipy.ndimage import gaussian_filter1d
+
+    pad = min(len(knots) - 1, int(np.ceil(4 * sigma)))
+    head = 2 * knots[0] - knots[pad:0:-1]
+    tail = 2 * knots[-1] - knots[-2 : -pad - 2 : -1]
+    padded = np.concatenate([head, knots, tail])
+    out = gaussian_filter1d(padded, sigma, axis=0, mode="nearest", truncate=4.0)[pad:-pad]
+    out = np.clip(out, JOINT_LOWER, JOINT_UPPER)
+    out[0], out[-1] = knots[0], knots[-1]
+    return out
 
 
 class _PchipPath:
@@ -151,7 +215,12 @@ class _PchipPath:
 
 
 def _toppra(
-    knots: np.ndarray, vlim: np.ndarray, alim: np.ndarray, rate: float, curve: str
+    knots: np.ndarray,
+    vlim: np.ndarray,
+    alim: np.ndarray,
+    rate: float,
+    curve: str,
+    parametrizer: str = "spline",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Time-optimal timing of the ``curve`` (``spline`` or ``pchip``) through ``knots``, sampled
     on the 1/rate grid.
@@ -176,7 +245,9 @@ def _toppra(
         )
     except ValueError:  # no convergence within toppra's 100 passes: a fine uniform grid
         gridpoints = np.linspace(s[0], s[-1], max(100, 8 * len(knots)))
-    instance = algo.TOPPRA(cons, path, gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
+    instance = algo.TOPPRA(
+        cons, path, gridpoints=gridpoints, parametrizer=PARAMETRIZERS[parametrizer]
+    )
     timed = instance.compute_trajectory(0.0, 0.0)
     if timed is None:
         return None
@@ -231,6 +302,21 @@ def verify(
     return problems
 
 
+def _smoothed_knots(scene: Scene, path: np.ndarray, knot_step: float, params) -> np.ndarray:
+    """The path densified to ``knot_step`` and smoothed (``smooth_knots``, sigma
+    ``params.smoothing`` knots, then half of it) where the smoothed polyline stays free with the
+    clearance margin; the plain densified path otherwise."""
+    knots = densify(path, knot_step)
+    sigma = getattr(params, "smoothing", 0.0)
+    for s in (sigma, sigma / 2):
+        if s <= 0:
+            break
+        candidate = smooth_knots(knots, s)
+        if scene.path_first_collision(candidate, params.collision_step) is None:
+            return candidate
+    return knots
+
+
 def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) -> Trajectory:
     """TOPP-RA timing of a joint path (T, 6) radians, verified on its 500 Hz samples.
 
@@ -253,12 +339,12 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
         )
 
     knot_step = params.knot_step
-    knots = densify(path, knot_step)
+    knots = _smoothed_knots(scene, path, knot_step, params)
     scale_v, scale_a = 1.0, 1.0
     curve = "spline"
     problems: list[str] = []
     for attempt in range(params.max_refinements + 1):
-        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve)
+        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve, params.parametrizer)
         if timed is None:
             raise TrajectoryError("TOPP-RA found no feasible timing for the path")
         t, q, qd, qdd = timed
@@ -269,7 +355,18 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             q[end] = value
             qd[end] = 0.0
         traj = Trajectory(
-            t, q, qd, qdd, knots, vlim, alim, rate, attempt, curve, params.clearance
+            t,
+            q,
+            qd,
+            qdd,
+            knots,
+            vlim,
+            alim,
+            rate,
+            attempt,
+            curve,
+            params.clearance,
+            params.parametrizer,
         )
         problems = verify(scene, traj, start, goal, params)
         if not problems:

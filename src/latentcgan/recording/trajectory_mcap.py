@@ -30,7 +30,7 @@ import numpy as np
 
 from latentcgan import __version__
 from latentcgan.files import write_bytes
-from latentcgan.motion.trajectory import Trajectory, TrajectoryError, verify
+from latentcgan.motion.trajectory import PARAMETRIZERS, Trajectory, TrajectoryError, verify
 from latentcgan.world.scene import (
     JOINT_LOWER,
     JOINT_NAMES,
@@ -441,7 +441,8 @@ def metadata(scene: Scene, traj: Trajectory, info: ExportInfo) -> dict[str, str]
         "joint_names": ",".join(JOINT_NAMES),
         "time_parameterisation": (
             f"toppra TOPP-RA on a {traj.curve} through {len(traj.knots)} knots, "
-            "ParametrizeConstAccel, limits and collisions verified on the samples"
+            f"{PARAMETRIZERS[traj.parametrizer]}, limits, collisions and clearance verified "
+            "on the samples"
         ),
         "latentcgan_version": __version__,
     }
