@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -124,6 +125,13 @@ def _output_path(text: str, suffix: str, what: str) -> Path:
         raise InputError(f"{what} {text!r}: expected a file name ending in {suffix}")
     if path.is_dir():
         raise InputError(f"{what} {text!r}: is a directory, expected a file name")
+    folder = path.absolute().parent
+    while not folder.exists():  # the first existing ancestor must be a writable folder
+        folder = folder.parent
+    if not folder.is_dir():
+        raise InputError(f"{what} {text!r}: cannot write there, {str(folder)!r} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {text!r}: cannot write there, {str(folder)!r} is not writable")
     return path
 
 
@@ -302,8 +310,15 @@ def _cmd_show(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the CLI's one-line errors: ``error: ...`` on stderr, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {self.prog}: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="latentcgan",
         description=(
             "Collision-free UR5e planning in the latent space of a conditional GAN, "
