@@ -52,6 +52,7 @@ BAD = {
     ),
     ("check", "NaN in postures file"): ({"--posture": None, "--postures": "NAN.npy"}, "finite"),
     ("check", "missing option"): ({"--condition": None}, "required"),
+    ("check", "unknown option"): ({"--frobnicate": "1"}, "unrecognized"),
     ("plan", "NaN angle"): ({"--goal": "nan,0,0,0,0,0"}, "finite"),
     ("plan", "angle out of range"): ({"--start": "2.0,0,0,0,0,0"}, "outside"),
     ("plan", "wrong length"): ({"--goal": "0,0,0"}, "6 joint angles"),

@@ -214,30 +214,12 @@ class _PchipPath:
         return self(ss, 2)
 
 
-def _toppra(
-    knots: np.ndarray,
-    vlim: np.ndarray,
-    alim: np.ndarray,
-    rate: float,
-    curve: str,
-    parametrizer: str = "spline",
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Time-optimal timing of the ``curve`` (``spline`` or ``pchip``) through ``knots``, sampled
-    on the 1/rate grid.
-
-    TOPP-RA's duration is stretched to the next multiple of 1/rate (a factor alpha >= 1, which
-    only lowers speeds and accelerations) so that the last sample is exactly the goal.
-    """
+def _curve_and_grid(knots: np.ndarray, curve: str):
+    """The interpolated curve through the knots (by arc length) and TOPP-RA's grid on it."""
     import toppra
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
 
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(knots, axis=0), axis=1))])
     path = toppra.SplineInterpolator(s, knots) if curve == "spline" else _PchipPath(s, knots)
-    cons = [
-        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
-        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
-    ]
     # grid points: toppra's proposal refines where the spline bends; at least 2 per knot
     try:
         gridpoints = toppra.interpolator.propose_gridpoints(
@@ -245,6 +227,40 @@ def _toppra(
         )
     except ValueError:  # no convergence within toppra's 100 passes: a fine uniform grid
         gridpoints = np.linspace(s[0], s[-1], max(100, 8 * len(knots)))
+    return path, gridpoints
+
+
+def _toppra(
+    knots: np.ndarray,
+    vlim: np.ndarray,
+    alim: np.ndarray,
+    rate: float,
+    curve: str,
+    parametrizer: str = "spline",
+    cache: dict | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Time-optimal timing of the ``curve`` (``spline`` or ``pchip``) through ``knots``, sampled
+    on the 1/rate grid.
+
+    TOPP-RA's duration is stretched to the next multiple of 1/rate (a factor alpha >= 1, which
+    only lowers speeds and accelerations) so that the last sample is exactly the goal. ``cache``
+    keeps the curve and its grid between calls with the same knots and curve (re-timings under
+    tightened limits).
+    """
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    key = (curve, knots.shape, knots.tobytes())
+    if cache is not None and cache.get("key") == key:
+        path, gridpoints = cache["path"], cache["gridpoints"]
+    else:
+        path, gridpoints = _curve_and_grid(knots, curve)
+        if cache is not None:
+            cache.update(key=key, path=path, gridpoints=gridpoints)
+    cons = [
+        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
+        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
+    ]
     instance = algo.TOPPRA(
         cons, path, gridpoints=gridpoints, parametrizer=PARAMETRIZERS[parametrizer]
     )
@@ -262,7 +278,12 @@ def _toppra(
 
 
 def verify(
-    scene: Scene, traj: Trajectory, start: np.ndarray, goal: np.ndarray, params
+    scene: Scene,
+    traj: Trajectory,
+    start: np.ndarray,
+    goal: np.ndarray,
+    params,
+    check_collisions: bool = True,
 ) -> list[str]:
     """Problems of a sampled trajectory (empty when it may be exported).
 
@@ -271,7 +292,8 @@ def verify(
     zero velocity, a uniform time grid, and no collision on the sampled polyline checked every
     ``params.collision_step`` rad (``Scene.path_first_collision``), where a posture closer than
     ``params.clearance`` to the shelf, floor or pedestal counts as a collision
-    (``Scene.with_clearance``): every sample keeps the margin.
+    (``Scene.with_clearance``): every sample keeps the margin. ``check_collisions=False``
+    skips that (most expensive) check.
     """
     problems = []
     tol = 1.0 + params.limit_tolerance
@@ -293,6 +315,8 @@ def verify(
         problems.append("first/last sample differ from start/goal")
     if np.abs(traj.velocity[[0, -1]]).max() > 1e-9:
         problems.append("non-zero velocity at start or goal")
+    if not check_collisions:
+        return problems
     # a collision on the clearance view: closer than the margin to shelf, floor or pedestal
     margin = getattr(params, "clearance", 0.0)
     k = scene.with_clearance(margin).path_first_collision(traj.position, params.collision_step)
@@ -342,9 +366,12 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
     knots = _smoothed_knots(scene, path, knot_step, params)
     scale_v, scale_a = 1.0, 1.0
     curve = "spline"
+    cache: dict = {}
     problems: list[str] = []
     for attempt in range(params.max_refinements + 1):
-        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve, params.parametrizer)
+        timed = _toppra(
+            knots, vlim * scale_v, alim * scale_a, rate, curve, params.parametrizer, cache
+        )
         if timed is None:
             raise TrajectoryError("TOPP-RA found no feasible timing for the path")
         t, q, qd, qdd = timed
@@ -368,7 +395,10 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             params.clearance,
             params.parametrizer,
         )
-        problems = verify(scene, traj, start, goal, params)
+        # the collision check (most of the cost) only once the limits and ranges hold
+        problems = verify(scene, traj, start, goal, params, check_collisions=False)
+        if not problems:
+            problems = verify(scene, traj, start, goal, params)
         if not problems:
             return traj
         # tighten the limits by the measured excess (limits hold only at TOPP-RA's grid points)

@@ -1,6 +1,7 @@
 """MCAP export of a verified trajectory (SPEC §5): files that Foxglove and Rerun open as they are.
 
-Topics (ROS 2 messages, CDR, full type names; no ROS install needed):
+Topics (ROS 2 messages, CDR, full type names; no ROS install needed; encoded by ``rosbags``
+serialisers generated from the definitions below, written by ``mcap``'s writer):
 
 - ``/robot_description`` ``std_msgs/msg/String``: URDF of the scene's UR5e (primitives);
 - ``/shelf`` ``foxglove_msgs/msg/SceneUpdate``: shelf panels (cubes) and pedestal (cylinder);
@@ -263,32 +264,54 @@ def _time(ns: int) -> dict:
     return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
 
 
-def _relative_transforms(
-    scene: Scene, theta: np.ndarray
-) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-    """(parent, child, translation, xyzw) of every URDF joint at posture ``theta``."""
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of wxyz quaternions (..., 4)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def _trajectory_transforms(
+    scene: Scene, thetas: np.ndarray
+) -> tuple[list[tuple[str, str]], np.ndarray, np.ndarray]:
+    """``_relative_transforms`` of every posture (T, 6) at once: the (parent, child) frame
+    names (L,), translations (T, L, 3) and xyzw rotations (T, L, 4); the forward kinematics per
+    posture, the relative poses vectorised."""
     m, d = scene.model, scene.data
-    scene.body_poses(theta)  # runs the forward kinematics
-    out = []
-    for b in scene.robot_bodies:
-        p = m.body_parentid[b]
-        parent = WORLD_FRAME if p == 0 else m.body(p).name
-        pos, quat = _relative(d.xpos[p], d.xquat[p], d.xpos[b], d.xquat[b])
-        out.append((parent, m.body(b).name, pos, _xyzw(quat)))
+    bodies = np.asarray(scene.robot_bodies)
+    parents = m.body_parentid[bodies]
+    names = [
+        (WORLD_FRAME if p == 0 else m.body(p).name, m.body(b).name)
+        for p, b in zip(parents, bodies, strict=True)
+    ]
+    xpos = np.empty((len(thetas), m.nbody, 3))
+    xquat = np.empty((len(thetas), m.nbody, 4))
+    qadr = scene.joint_qpos
+    for k, q in enumerate(thetas):
+        d.qpos[qadr] = q
+        mujoco.mj_kinematics(m, d)
+        xpos[k] = d.xpos
+        xquat[k] = d.xquat
+    inv = xquat[:, parents] * np.array([1.0, -1.0, -1.0, -1.0])  # conjugate of the parent
+    delta = xpos[:, bodies] - xpos[:, parents]
+    u, w = inv[..., 1:], inv[..., :1]
+    t = 2.0 * np.cross(u, delta)
+    pos = delta + w * t + np.cross(u, t)  # delta rotated by the parent's inverse
+    quat = _quat_mul(inv, xquat[:, bodies])
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
     site = scene.flange_site
-    sb = m.site_bodyid[site]
-    out.append((m.body(sb).name, FLANGE_FRAME, m.site_pos[site].copy(), _xyzw(m.site_quat[site])))
-    return out
-
-
-def _relative(p_pos, p_quat, c_pos, c_quat) -> tuple[np.ndarray, np.ndarray]:
-    inv = np.zeros(4)
-    mujoco.mju_negQuat(inv, p_quat)
-    pos = np.zeros(3)
-    mujoco.mju_rotVecQuat(pos, c_pos - p_pos, inv)
-    quat = np.zeros(4)
-    mujoco.mju_mulQuat(quat, inv, c_quat)
-    return pos, quat / np.linalg.norm(quat)
+    names.append((m.body(m.site_bodyid[site]).name, FLANGE_FRAME))
+    pos = np.concatenate([pos, np.broadcast_to(m.site_pos[site], (len(thetas), 1, 3))], axis=1)
+    quat = np.concatenate([quat, np.broadcast_to(m.site_quat[site], (len(thetas), 1, 4))], axis=1)
+    return names, pos, quat[..., [1, 2, 3, 0]]
 
 
 def _color(rgba) -> dict:
@@ -345,81 +368,167 @@ class ExportInfo:
     extra: dict[str, str] = field(default_factory=dict)
 
 
-def mcap_bytes(scene: Scene, traj: Trajectory, info: ExportInfo) -> bytes:
-    """The MCAP file of a trajectory at the scene's current condition (deterministic bytes)."""
-    from mcap.writer import CompressionType
-    from mcap_ros2.writer import Writer
+_SCHEMAS = {
+    "string": "std_msgs/msg/String",
+    "scene": "foxglove_msgs/msg/SceneUpdate",
+    "trajectory": "trajectory_msgs/msg/JointTrajectory",
+    "joint_state": "sensor_msgs/msg/JointState",
+    "tf": "tf2_msgs/msg/TFMessage",
+}
+_TOPIC_TYPES = {
+    "robot_description": "string",
+    "shelf": "scene",
+    "planned_trajectory": "trajectory",
+    "joint_states": "joint_state",
+    "tf": "tf",
+}
+_DTYPES = {
+    "float64": np.float64,
+    "float32": np.float32,
+    "uint32": np.uint32,
+    "int32": np.int32,
+    "uint8": np.uint8,
+    "int8": np.int8,
+    "bool": np.bool_,
+}
+_typestore_cache: list = []
 
+
+def typestore():
+    """A ``rosbags`` typestore holding exactly the message definitions above (``_FIELDS``).
+
+    The CDR encoder is generated from the same text that is written as each channel's schema,
+    so what a reader decodes with the schema is what was encoded.
+    """
+    if not _typestore_cache:
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+        store = get_typestore(Stores.EMPTY)
+        types = {}
+        for short, text in _FIELDS.items():
+            pkg, name = short.split("/")
+            types.update(get_types_from_msg(text, f"{pkg}/msg/{name}"))
+        store.register(types)
+        _typestore_cache.append(store)
+    return _typestore_cache[0]
+
+
+def _message(store, typename: str, value: dict):
+    """A rosbags message object of ``typename`` from a dict; missing fields get ROS defaults."""
+    from rosbags.typesys.base import Nodetype
+
+    cls = store.types[typename]
+    kwargs = {}
+    for name, (node, spec) in store.fielddefs[typename][1]:
+        v = value.get(name)
+        if node == Nodetype.BASE:
+            base = spec[0]
+            if v is None:
+                v = "" if base == "string" else False if base == "bool" else 0
+            kwargs[name] = v
+        elif node == Nodetype.NAME:
+            kwargs[name] = _message(store, spec, v or {})
+        else:  # sequence or array
+            (sub_node, sub_spec), _ = spec
+            v = [] if v is None else v
+            if sub_node == Nodetype.NAME:
+                kwargs[name] = [_message(store, sub_spec, item) for item in v]
+            elif sub_spec[0] == "string":
+                kwargs[name] = list(v)
+            else:
+                kwargs[name] = np.asarray(v, dtype=_DTYPES[sub_spec[0]])
+    return cls(**kwargs)
+
+
+def mcap_bytes(scene: Scene, traj: Trajectory, info: ExportInfo) -> bytes:
+    """The MCAP file of a trajectory at the scene's current condition (deterministic bytes).
+
+    Messages are CDR-encoded by ``rosbags`` (generated serialisers, from the definitions above)
+    and written with ``mcap``'s writer, profile ``ros2``, one schema and channel per topic.
+    """
+    from mcap.well_known import SchemaEncoding
+    from mcap.writer import CompressionType, Writer
+
+    store = typestore()
+    types = store.types
+    serialize = store.serialize_cdr
     buf = io.BytesIO()
     writer = Writer(buf, compression=CompressionType.ZSTD)
+    writer.start(profile="ros2", library=f"latentcgan {__version__}")
+    # one schema per message type, one channel per topic (keys of TOPICS and _TOPIC_TYPES)
     schemas = {
-        key: writer.register_msgdef(ros_type, message_definition(ros_type))
-        for key, ros_type in {
-            "string": "std_msgs/msg/String",
-            "scene": "foxglove_msgs/msg/SceneUpdate",
-            "trajectory": "trajectory_msgs/msg/JointTrajectory",
-            "joint_state": "sensor_msgs/msg/JointState",
-            "tf": "tf2_msgs/msg/TFMessage",
-        }.items()
-    }
-    stamps = [int(round(t * 1e9)) for t in traj.time]
-    writer.write_message(
-        TOPICS["robot_description"],
-        schemas["string"],
-        {"data": robot_urdf(scene, float(traj.velocity_limit.max()))},
-        log_time=0,
-        publish_time=0,
-    )
-    writer.write_message(TOPICS["shelf"], schemas["scene"], _shelf_update(scene), 0, 0)
-    points = [
-        {
-            "positions": traj.position[k].tolist(),
-            "velocities": traj.velocity[k].tolist(),
-            "accelerations": traj.acceleration[k].tolist(),
-            "effort": [],
-            "time_from_start": _time(stamps[k]),
-        }
-        for k in range(len(stamps))
-    ]
-    writer.write_message(
-        TOPICS["planned_trajectory"],
-        schemas["trajectory"],
-        {
-            "header": {"stamp": _time(0), "frame_id": WORLD_FRAME},
-            "joint_names": list(JOINT_NAMES),
-            "points": points,
-        },
-        0,
-        0,
-    )
-    for k, ns in enumerate(stamps):
-        header = {"stamp": _time(ns), "frame_id": WORLD_FRAME}
-        writer.write_message(
-            TOPICS["joint_states"],
-            schemas["joint_state"],
-            {
-                "header": header,
-                "name": list(JOINT_NAMES),
-                "position": traj.position[k].tolist(),
-                "velocity": traj.velocity[k].tolist(),
-                "effort": [],
-            },
-            ns,
-            ns,
-            sequence=k,
+        key: writer.register_schema(
+            ros_type, SchemaEncoding.ROS2, message_definition(ros_type).encode()
         )
+        for key, ros_type in _SCHEMAS.items()
+    }
+    channels = {
+        topic: writer.register_channel(TOPICS[topic], "cdr", schemas[key])
+        for topic, key in _TOPIC_TYPES.items()
+    }
+
+    def write(topic: str, message, ns: int, sequence: int = 0) -> None:
+        data = bytes(serialize(message, _SCHEMAS[_TOPIC_TYPES[topic]]))
+        writer.add_message(channels[topic], ns, data, ns, sequence)
+
+    Time = types["builtin_interfaces/msg/Time"]
+    Duration = types["builtin_interfaces/msg/Duration"]
+    Header = types["std_msgs/msg/Header"]
+    stamps = [int(round(t * 1e9)) for t in traj.time]
+    description = {"data": robot_urdf(scene, float(traj.velocity_limit.max()))}
+    write("robot_description", _message(store, _SCHEMAS["string"], description), 0)
+    write("shelf", _message(store, _SCHEMAS["scene"], _shelf_update(scene)), 0)
+    Point = types["trajectory_msgs/msg/JointTrajectoryPoint"]
+    no_effort = np.zeros(0)
+    points = [
+        Point(
+            positions=traj.position[k],
+            velocities=traj.velocity[k],
+            accelerations=traj.acceleration[k],
+            effort=no_effort,
+            time_from_start=Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+        )
+        for k, ns in enumerate(stamps)
+    ]
+    trajectory = types[_SCHEMAS["trajectory"]](
+        header=Header(stamp=Time(sec=0, nanosec=0), frame_id=WORLD_FRAME),
+        joint_names=list(JOINT_NAMES),
+        points=points,
+    )
+    write("planned_trajectory", trajectory, 0)
+    JointState = types[_SCHEMAS["joint_state"]]
+    TFMessage = types[_SCHEMAS["tf"]]
+    Stamped = types["geometry_msgs/msg/TransformStamped"]
+    Transform = types["geometry_msgs/msg/Transform"]
+    Vector3 = types["geometry_msgs/msg/Vector3"]
+    Quaternion = types["geometry_msgs/msg/Quaternion"]
+    names = list(JOINT_NAMES)
+    frames, tf_pos, tf_quat = _trajectory_transforms(scene, traj.position)
+    tf_pos, tf_quat = tf_pos.tolist(), tf_quat.tolist()
+    position = np.ascontiguousarray(traj.position, dtype=np.float64)
+    velocity = np.ascontiguousarray(traj.velocity, dtype=np.float64)
+    for k, ns in enumerate(stamps):
+        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        state = JointState(
+            header=Header(stamp=stamp, frame_id=WORLD_FRAME),
+            name=names,
+            position=position[k],
+            velocity=velocity[k],
+            effort=no_effort,
+        )
+        write("joint_states", state, ns, k)
         transforms = [
-            {
-                "header": {"stamp": _time(ns), "frame_id": parent},
-                "child_frame_id": child,
-                "transform": {
-                    "translation": dict(zip("xyz", (float(v) for v in pos), strict=True)),
-                    "rotation": dict(zip("xyzw", (float(v) for v in quat), strict=True)),
-                },
-            }
-            for parent, child, pos, quat in _relative_transforms(scene, traj.position[k])
+            Stamped(
+                header=Header(stamp=stamp, frame_id=parent),
+                child_frame_id=child,
+                transform=Transform(
+                    translation=Vector3(x=pos[0], y=pos[1], z=pos[2]),
+                    rotation=Quaternion(x=quat[0], y=quat[1], z=quat[2], w=quat[3]),
+                ),
+            )
+            for (parent, child), pos, quat in zip(frames, tf_pos[k], tf_quat[k], strict=True)
         ]
-        writer.write_message(TOPICS["tf"], schemas["tf"], {"transforms": transforms}, ns, ns, k)
+        write("tf", TFMessage(transforms=transforms), ns, k)
     writer.add_metadata("latentcgan", metadata(scene, traj, info))
     writer.finish()
     return buf.getvalue()

@@ -444,12 +444,21 @@ class Scene:
         path = np.atleast_2d(np.asarray(path, dtype=float))
         if self.collides(path[:1])[0]:
             return 0
-        for k in range(len(path) - 1):
-            a, b = path[k], path[k + 1]
-            steps = max(1, int(np.ceil(np.abs(b - a).max() / max_step)))
-            t = np.arange(1, steps + 1)[:, None] / steps
-            if self.collides(a + t * (b - a)).any():
-                return k if not self.collides(b)[0] else k + 1
+        if len(path) == 1:
+            return None
+        # every checked posture of every segment at once, checked in chunks (early exit)
+        delta = np.diff(path, axis=0)
+        steps = np.maximum(1, np.ceil(np.abs(delta).max(axis=1) / max_step).astype(int))
+        seg = np.repeat(np.arange(len(delta)), steps)
+        ends = np.cumsum(steps)  # index + 1 of each segment's end posture
+        frac = (np.arange(len(seg)) - np.repeat(ends - steps, steps) + 1) / np.repeat(steps, steps)
+        chunk = 256
+        for c in range(0, len(seg), chunk):
+            s = slice(c, c + chunk)
+            hit = self.collides(path[seg[s]] + frac[s, None] * delta[seg[s]])
+            if hit.any():
+                k = int(seg[c + int(np.argmax(hit))])
+                return k if not self.collides(path[k + 1])[0] else k + 1
         return None
 
     def path_is_free(self, path: np.ndarray, max_step: float = 0.01) -> bool:
