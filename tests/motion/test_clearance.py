@@ -102,3 +102,32 @@ def test_without_the_margin_the_same_query_grazes_the_shelf(query, tmp_path, cap
     assert main(args) == 0
     samples, _ = _joint_samples(out.read_bytes())
     assert 0.0 <= _obstacle_distances(CONDITION, samples).min() < 0.01
+
+
+def test_no_path_keeping_the_margin_within_the_cap_is_exit_1_and_no_file(query, tmp_path, capsys):
+    out = tmp_path / "t.mcap"
+    start, goal = query
+    args = ["plan", "--condition", "0.65,0,0.55", "--planner", "rrtconnect", "--out", str(out)]
+    args += [f"--start={_fmt(start)}", f"--goal={_fmt(goal)}", "--clearance", "0.05"]
+    assert main([*args, "--timeout", "0.001"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "no path" in err
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_the_clearance_view_agrees_with_exact_distances():
+    """Scene.with_clearance(m).collides == collision or obstacle distance < m (Scene.check)."""
+    scene = Scene(CONDITION)
+    view = scene.with_clearance(0.01)
+    rng = np.random.default_rng(0)
+    from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
+
+    thetas = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(3000, 6))
+    for condition in (CONDITION, Condition(0.8, 0.2, 0.7)):
+        scene.set_condition(condition)  # the view follows the scene's condition
+        r = scene.check(thetas)
+        near = np.minimum(r.clearance, r.env_clearance) < 0.01
+        assert np.array_equal(view.collides(thetas), r.collision | near)
+        assert (near & ~r.collision).sum() > 10  # postures the margin alone refuses
+        assert view.condition == condition and scene.with_clearance(0.01) is view
+    assert np.array_equal(scene.with_clearance(0.0).collides(thetas), scene.collides(thetas))
