@@ -81,3 +81,60 @@ def run_in(cwd: Path, cmd: list[str], timeout: float = 900) -> subprocess.Comple
 def repo_copy(tmp_path):
     """A tiny-profile copy of the repository, ready for `dvc repro`."""
     return copy_repo(tmp_path / "repo")
+
+
+def joint_samples(data: bytes):
+    """Positions (T, 6) of the /joint_states messages and the latentcgan metadata of an MCAP."""
+    import io
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    reader = make_reader(io.BytesIO(data), decoder_factories=[DecoderFactory()])
+    rows = [
+        list(msg.position)
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=["/joint_states"])
+    ]
+    meta = {m.name: m.metadata for m in reader.iter_metadata()}["latentcgan"]
+    import numpy as np
+
+    return np.array(rows), meta
+
+
+def obstacle_distances(condition, thetas):
+    """Min distance (N,) from the robot's collision geoms to shelf, floor and pedestal geoms by
+    ``mj_geomDistance`` on a fresh margin-free model (pairs MuJoCo excludes left out); an
+    independent check of the clearance margin (tests/motion/test_clearance.py)."""
+    import mujoco
+    import numpy as np
+
+    from latentcgan.world.scene import JOINT_NAMES, build_spec
+
+    model = build_spec(condition).compile()
+    model.geom_margin[:] = 0.0
+    data = mujoco.MjData(model)
+    base = model.body("base").id
+    robot = [
+        g
+        for g in range(model.ngeom)
+        if model.body_rootid[model.geom_bodyid[g]] == base
+        and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]
+    obstacles = [model.geom(n).id for n in ("floor", "pedestal")]
+    obstacles += [g for g in range(model.ngeom) if model.geom(g).name.startswith("shelf_")]
+    shoulder = model.body("shoulder_link").id
+    pairs = [
+        (r, o)
+        for r in robot
+        for o in obstacles
+        if not (model.geom_bodyid[r] == shoulder and model.geom(o).name in ("floor", "pedestal"))
+    ]
+    assert len(pairs) >= 60  # 9 robot geoms x 8 obstacles, less the shoulder's two exclusions
+    qadr = [model.joint(n).qposadr[0] for n in JOINT_NAMES]
+    fromto = np.zeros(6)
+    out = np.empty(len(thetas))
+    for i, q in enumerate(thetas):
+        data.qpos[qadr] = q
+        mujoco.mj_kinematics(model, data)
+        out[i] = min(mujoco.mj_geomDistance(model, data, r, o, 1.0, fromto) for r, o in pairs)
+    return out

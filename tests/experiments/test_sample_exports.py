@@ -74,6 +74,19 @@ def test_export_writes_verified_files_and_a_deterministic_index(inputs):
     for stem in stems:
         assert (tmp / "exports" / f"{stem}.mcap").stat().st_size > 10_000
         assert (tmp / "rerun" / f"{stem}.rrd").stat().st_size > 100_000
+    # every exported sample keeps the clearance margin, by an independent distance query
+    from conftest import joint_samples, obstacle_distances
+
+    from latentcgan.world.scene import Condition
+
+    margin = TrajectoryParams().clearance
+    assert metrics["export/min_clearance_m"] >= margin
+    assert metrics["export/peak_jerk_rad_s3_max"] > 0
+    for entry in index_json["trajectories"]:
+        samples, meta = joint_samples((tmp / "exports" / f"{entry['stem']}.mcap").read_bytes())
+        assert float(meta["clearance_margin_m"]) == margin
+        dist = obstacle_distances(Condition(*entry["condition"]), samples)
+        assert dist.min() >= margin - 1e-6
     first = {p.name: p.read_bytes() for p in (tmp / "exports").iterdir()}
     export_samples(params, plan, TrajectoryParams(), **kwargs)
     assert {p.name: p.read_bytes() for p in (tmp / "exports").iterdir()} == first

@@ -8,67 +8,19 @@ not with the scene's contact-margin code path that planned and verified it.
 
 from __future__ import annotations
 
-import io
-
-import mujoco
 import numpy as np
 import pytest
+from conftest import joint_samples, obstacle_distances
 
 from latentcgan.cli import main
 from latentcgan.world.regions import sample_region_postures
-from latentcgan.world.scene import JOINT_NAMES, Condition, Scene, build_spec
+from latentcgan.world.scene import Condition, Scene
 
 CONDITION = Condition(0.65, 0.0, 0.55)
 
 
 def _fmt(q) -> str:
     return ",".join(repr(float(v)) for v in q)
-
-
-def _joint_samples(data: bytes) -> tuple[np.ndarray, dict[str, str]]:
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    reader = make_reader(io.BytesIO(data), decoder_factories=[DecoderFactory()])
-    rows = [
-        list(msg.position)
-        for _, channel, _, msg in reader.iter_decoded_messages(topics=["/joint_states"])
-    ]
-    meta = {m.name: m.metadata for m in reader.iter_metadata()}["latentcgan"]
-    return np.array(rows), meta
-
-
-def _obstacle_distances(condition: Condition, thetas: np.ndarray) -> np.ndarray:
-    """Min distance (N,) from the robot's collision geoms to shelf, floor and pedestal geoms by
-    ``mj_geomDistance`` on a fresh margin-free model (pairs MuJoCo excludes left out)."""
-    model = build_spec(condition).compile()
-    model.geom_margin[:] = 0.0
-    data = mujoco.MjData(model)
-    base = model.body("base").id
-    robot = [
-        g
-        for g in range(model.ngeom)
-        if model.body_rootid[model.geom_bodyid[g]] == base
-        and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]
-    obstacles = [model.geom(n).id for n in ("floor", "pedestal")]
-    obstacles += [g for g in range(model.ngeom) if model.geom(g).name.startswith("shelf_")]
-    shoulder = model.body("shoulder_link").id
-    pairs = [
-        (r, o)
-        for r in robot
-        for o in obstacles
-        if not (model.geom_bodyid[r] == shoulder and model.geom(o).name in ("floor", "pedestal"))
-    ]
-    assert len(pairs) >= 60  # 9 robot geoms x 8 obstacles, less the shoulder's two exclusions
-    qadr = [model.joint(n).qposadr[0] for n in JOINT_NAMES]
-    fromto = np.zeros(6)
-    out = np.empty(len(thetas))
-    for i, q in enumerate(thetas):
-        data.qpos[qadr] = q
-        mujoco.mj_kinematics(model, data)
-        out[i] = min(mujoco.mj_geomDistance(model, data, r, o, 1.0, fromto) for r, o in pairs)
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -86,10 +38,10 @@ def test_every_written_sample_keeps_the_margin(query, margin, tmp_path, capsys):
     assert main(args) == 0
     printed = capsys.readouterr().out
     assert f"margin {margin * 100:g} cm" in printed
-    samples, meta = _joint_samples(out.read_bytes())
+    samples, meta = joint_samples(out.read_bytes())
     assert float(meta["clearance_margin_m"]) == margin
     assert len(samples) > 500 and np.allclose(samples[0], start) and np.allclose(samples[-1], goal)
-    dist = _obstacle_distances(CONDITION, samples)
+    dist = obstacle_distances(CONDITION, samples)
     assert dist.min() >= margin - 1e-6, dist.min()
 
 
@@ -100,8 +52,8 @@ def test_without_the_margin_the_same_query_grazes_the_shelf(query, tmp_path, cap
     args = ["plan", "--condition", "0.65,0,0.55", "--planner", "rrtconnect", "--out", str(out)]
     args += [f"--start={_fmt(start)}", f"--goal={_fmt(goal)}", "--clearance", "0"]
     assert main(args) == 0
-    samples, _ = _joint_samples(out.read_bytes())
-    assert 0.0 <= _obstacle_distances(CONDITION, samples).min() < 0.01
+    samples, _ = joint_samples(out.read_bytes())
+    assert 0.0 <= obstacle_distances(CONDITION, samples).min() < 0.01
 
 
 def test_no_path_keeping_the_margin_within_the_cap_is_exit_1_and_no_file(query, tmp_path, capsys):
