@@ -91,6 +91,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="reports/stress.md")
     parser.add_argument("--note", default="", help="what else ran on the machine")
+    parser.add_argument(
+        "--budget-s", type=float, default=None, help="stop after the query that passes this"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -170,8 +173,12 @@ def main() -> None:
         if (i + 1) % 25 == 0:
             done = sum(r["outcome"] == "verified" for r in runs)
             print(f"{i + 1} queries, {len(runs)} runs, {done} verified", flush=True)
+        if args.budget_s is not None and time.perf_counter() - t_all > args.budget_s:
+            print(f"time budget {args.budget_s:g} s reached after {i + 1} queries", flush=True)
+            break
     total_s = time.perf_counter() - t_all
     rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    args.queries_done = runs[-1]["query"] + 1 if runs else 0
     write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_params)
 
 
@@ -213,7 +220,8 @@ def write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_par
         "about": "benchmarks/stress.py: random queries x both planners (see its docstring)",
         "machine": f"{platform.machine()}, {platform.processor() or platform.system()}, 1 thread",
         "note": args.note,
-        "queries": args.queries,
+        "queries": args.queries_done,
+        "queries_asked": args.queries,
         "seed": args.seed,
         "model": args.model,
         "timeout_s": args.timeout,
@@ -229,11 +237,14 @@ def write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_par
     out = Path(args.out)
     write_json(out.with_suffix(".json"), doc)
     cols = ("runs", "verified", "no_path", "timing_failure", "refused", "exception")
+    cut = args.queries_done < args.queries
+    budget = f" (of {args.queries} asked; time budget reached)" if cut else ""
     lines = [
         "# Stress run of the planner",
         "",
         f"`benchmarks/stress.py --queries {args.queries} --seed {args.seed} --timeout "
-        f"{args.timeout:g}`: {args.queries} random queries, each answered by both planners "
+        f"{args.timeout:g}`: {args.queries_done} random queries{budget}, each answered by "
+        "both planners "
         f"(`latent` with `{args.model}`, a quarter with a random objective at "
         f"{args.iterations} Adam iterations; `rrtconnect`), planner cap {args.timeout:g} s, "
         f"clearance margin {traj_params.clearance * 1e3:g} mm. Conditions: 40 % grid, 40 % "
