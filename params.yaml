@@ -127,7 +127,7 @@ trajectory:
   collision_step: 0.01
   limit_tolerance: 1.0e-06
   knot_step: 0.05
-  max_refinements: 6
+  max_refinements: 8
   clearance: 0.01
   smoothing: 2.0
   parametrizer: spline

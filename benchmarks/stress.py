@@ -94,8 +94,17 @@ def main() -> None:
     parser.add_argument(
         "--budget-s", type=float, default=None, help="stop after the query that passes this"
     )
+    parser.add_argument("--stop-at", default=None, help="HH:MM UTC: also stop after it")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.stop_at:  # a wall-clock deadline (the run waits for the shared CPU slot first)
+        import datetime as dt
+
+        now = dt.datetime.now(dt.UTC)
+        hh, mm = (int(v) for v in args.stop_at.split(":"))
+        stop = now.replace(hour=hh, minute=mm, second=0, microsecond=0)
+        left = (stop - now).total_seconds()
+        args.budget_s = left if args.budget_s is None else min(args.budget_s, left)
 
     from latentcgan.learning.models import load_model
 

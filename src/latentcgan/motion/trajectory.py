@@ -9,6 +9,9 @@ are checked on the *samples*:
 - TOPP-RA enforces the limits only at its grid points; between them the spline's curvature
   changes, so a sample may exceed a limit slightly. The limits handed to TOPP-RA are then
   tightened by the measured excess and the timing recomputed.
+- Fallbacks on a collision or range problem: spline -> PCHIP curve -> the curve sampled
+  directly (``const_accel``: the C2 time spline may leave the curve between grid points) ->
+  denser knots.
 - Smoothness: the densified knots are first smoothed (``smooth_knots``, ``params.smoothing``)
   where the smoothed polyline keeps the clearance, and TOPP-RA's result is parametrised by a C2
   spline in time (``params.parametrizer``): a generated path's wiggles otherwise made the
@@ -366,12 +369,11 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
     knots = _smoothed_knots(scene, path, knot_step, params)
     scale_v, scale_a = 1.0, 1.0
     curve = "spline"
+    parametrizer = params.parametrizer
     cache: dict = {}
     problems: list[str] = []
     for attempt in range(params.max_refinements + 1):
-        timed = _toppra(
-            knots, vlim * scale_v, alim * scale_a, rate, curve, params.parametrizer, cache
-        )
+        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve, parametrizer, cache)
         if timed is None:
             raise TrajectoryError("TOPP-RA found no feasible timing for the path")
         t, q, qd, qdd = timed
@@ -393,7 +395,7 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             attempt,
             curve,
             params.clearance,
-            params.parametrizer,
+            parametrizer,
         )
         # the collision check (most of the cost) only once the limits and ranges hold
         problems = verify(scene, traj, start, goal, params, check_collisions=False)
@@ -413,6 +415,10 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             if curve == "spline":
                 # the C2 spline rings at corners; PCHIP stays between neighbouring knots
                 curve, scale_v, scale_a = "pchip", 1.0, 1.0
+            elif parametrizer != "const_accel":
+                # ParametrizeSpline re-interpolates q(t) between TOPP-RA's grid points and may
+                # leave the curve (and the ranges); const_accel samples the curve itself
+                parametrizer, scale_v, scale_a = "const_accel", 1.0, 1.0
             else:
                 knot_step /= 2.0  # pull the curve onto the (free) polyline
                 knots = densify(path, knot_step)
