@@ -345,7 +345,8 @@ class PlanParams:
     """CAG repairs of a timed curve that collides where the path grazes an obstacle, then
     re-timed (0: such a query fails)."""
     retime_margin: float = 0.005
-    """Clearance (m) to shelf, floor and pedestal that those repairs keep (the check has none)."""
+    """Clearance (m) to shelf, floor and pedestal that those repairs keep on top of
+    ``trajectory.clearance``."""
 
     def validate(self) -> None:
         if self.steps < 2 or self.iterations < 0 or not self.timeout_s > 0:
