@@ -152,7 +152,10 @@ trajectory:
   collision_step: 0.01
   limit_tolerance: 1.0e-06
   knot_step: 0.05
-  max_refinements: 6
+  max_refinements: 8
+  clearance: 0.01
+  smoothing: 2.0
+  parametrizer: spline
 # One query end to end (config.PlanParams): `latentcgan plan` defaults and the export stage.
 plan:
   steps: 200
