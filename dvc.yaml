@@ -29,7 +29,7 @@ stages:
       - metrics/timings/collect.json:
           cache: false
   train:
-    foreach: [full, no_map, no_col]
+    foreach: [full, no_map, no_col, full_pathdistill]
     do:
       cmd: PYTHONPATH=src python pipeline/train.py ${item}
       deps:
@@ -51,6 +51,7 @@ stages:
       params:
         - model
         - train
+        - variants
       outs:
         # committed to git (cache: false, < 1 MB each), so a fresh clone can plan at once
         - models/${item}/model.pt:
@@ -98,7 +99,7 @@ stages:
       - metrics/path_targets.json:
           cache: false
   evaluate:
-    foreach: [full, no_map, no_col]
+    foreach: [full, no_map, no_col, full_pathdistill]
     do:
       cmd: PYTHONPATH=src python pipeline/evaluate.py ${item}
       deps:

@@ -82,6 +82,12 @@ train:
   quality_conditions: 110
   threads: 1
   device: cpu
+# Variants beyond the paper's three (issue 11; config.load_variants): the full method plus one
+# extension, as overrides of `train`; trained for as many steps as full and evaluated alike (its
+# own Table 1 row). full, no_map and no_col stay the paper's method.
+variants:
+  full_pathdistill:
+    lambda_path: 100.0
 # Path-distillation targets (config.PathTargetsParams; issue 11): shortest free of 64 random
 # joint-space Bezier curves for 6 x 3 region-to-region queries per training condition.
 path_targets:
