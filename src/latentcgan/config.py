@@ -320,10 +320,17 @@ class PlanParams:
     re-timed (0: such a query fails)."""
     retime_margin: float = 0.005
     """Clearance (m) to shelf, floor and pedestal that those repairs keep (the check has none)."""
+    candidates: int = 16
+    """Candidate latent curves per query (the straight line + K - 1 Bézier curves, one G
+    call); the best collision-free one is used, CAG only when none is (1 = the paper)."""
+    candidate_seed: int = 0
+    """Seed of the Bézier control points (the same curves for every query)."""
 
     def validate(self) -> None:
         if self.steps < 2 or self.iterations < 0 or not self.timeout_s > 0:
             raise InputError("params keys plan.steps >= 2, iterations >= 0, timeout_s > 0")
+        if self.candidates < 1:
+            raise InputError(f"params key plan.candidates={self.candidates}: expected >= 1")
 
 
 @dataclass(frozen=True)

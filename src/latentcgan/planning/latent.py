@@ -357,3 +357,54 @@ def plan_latent(
         cost=cost,
         seconds=time.perf_counter() - t0,
     )
+
+
+# ----------------------------------------------------------------------------------- candidates
+def candidate_controls(candidates: int, seed: int = 0) -> np.ndarray:
+    """Control points (K - 1, 6) of the bent candidates, uniform in the cube [0, 1]^6, seeded.
+
+    The same ``seed`` gives the same points for every query and every K: candidate k of K is
+    candidate k of any larger K (so a larger K only adds curves).
+    """
+    if candidates < 1:
+        raise InputError(f"candidates={candidates}: expected >= 1 (1 = the straight line alone)")
+    rng = np.random.default_rng(seed)
+    return rng.uniform(0.0, 1.0, size=(max(0, candidates - 1), 6))
+
+
+def candidate_curves(z_start, z_goal, controls, steps: int = 200) -> torch.Tensor:
+    """K candidate latent paths (K, T, 6) from z_start (6,) to z_goal (6,) (torch or numpy).
+
+    Candidate 0 is the straight line (:func:`latent_line`, bit for bit); candidate k >= 1 is the
+    quadratic Bézier curve (1 - t)^2 z_s + 2 t (1 - t) c_k + t^2 z_g through control point
+    ``controls[k - 1]`` (:func:`candidate_controls`), t evenly spaced over [0, 1]. Every curve
+    stays in the cube (a convex combination of points in it) and has the exact ends.
+    """
+    zs = torch.as_tensor(z_start, dtype=torch.float32).reshape(1, 6)
+    zg = torch.as_tensor(z_goal, dtype=torch.float32).reshape(1, 6)
+    line = latent_line(zs, zg, steps)  # (1, T, 6)
+    c = torch.as_tensor(np.asarray(controls), dtype=torch.float32).reshape(-1, 6)
+    if not len(c):
+        return line
+    t = torch.linspace(0.0, 1.0, steps, dtype=torch.float32)[None, :, None]
+    bent = (1 - t) ** 2 * zs[:, None] + 2 * t * (1 - t) * c[:, None] + t**2 * zg[:, None]
+    bent[:, 0], bent[:, -1] = zs, zg
+    return torch.cat([line, bent])
+
+
+def path_lengths(theta) -> np.ndarray:
+    """Joint-space length (rad, sum of the segments' L2 norms) of paths (..., T, 6)."""
+    return np.linalg.norm(np.diff(np.asarray(theta, dtype=float), axis=-2), axis=-1).sum(-1)
+
+
+def candidate_order(theta: np.ndarray, objective: str | PathCost | None) -> np.ndarray:
+    """Candidate indices best first under the query's objective: ``None`` (the straight-line
+    planner's case) ranks by joint-space length (:func:`path_lengths`), a name of
+    :data:`OBJECTIVES` or a user cost by :func:`objective_cost`. Ties keep the lower index, so
+    the straight line wins among equals."""
+    if objective is None:
+        cost = path_lengths(theta)
+    else:
+        with torch.no_grad():
+            cost = objective_cost(objective, torch.as_tensor(theta, dtype=torch.float32)).numpy()
+    return np.argsort(cost, kind="stable")

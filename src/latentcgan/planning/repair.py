@@ -323,6 +323,10 @@ def cag_repair(
     resolution: float = DEFAULT_RESOLUTION,
     shortcut_margin: int = 10,
     range: float | None = None,  # noqa: A002 - OMPL's name
+    fallback: bool = True,
+    stretch_share: float = 0.1,
+    widenings: int = 2,
+    direct_reserve: float = 0.5,
 ) -> CagResult:
     """Make a generated joint path (T, 6) collision-free (paper §Collision Avoidance Guarantee).
 
@@ -333,6 +337,16 @@ def cag_repair(
     each repaired window plus ``shortcut_margin`` waypoints either side is shortcut; the joined
     path is verified densely. A repair that cannot finish within ``timeout_s`` (all stretches
     together) or fails verification returns ``path=None``: a failure, to be counted.
+
+    Fallback (``fallback=True``; ``False`` is the paper's CAG alone): each stretch gets at most
+    ``stretch_share`` x ``timeout_s`` per attempt; a stretch not repaired in that time has its
+    window widened (by its own width, to free postures farther out, taking in stretches it
+    meets) up to ``widenings`` times; all stretches together may use the cap less
+    ``direct_reserve`` x ``timeout_s``. When that fails too, or the joined path fails the
+    verification, RRT-Connect plans start -> goal directly in the time left, simplified, with
+    ``seed`` (the same call as a plain RRT-Connect query with that seed, given at least the
+    reserve), and the result is checked densely. A stretch solved at its first attempt gets the
+    path it got before (same seed; only the cap per attempt is shorter).
     """
     t0 = time.perf_counter()
     # generated paths may sit 1e-7 rad outside the ranges (float32): clip, don't reject
@@ -353,27 +367,88 @@ def cag_repair(
     stretches = colliding_stretches(segment)
     if not stretches:
         return result(path, False, 0, "free")
+    free = ~waypoint
+    reserve = direct_reserve * timeout_s if fallback else 0.0
+    widenings = widenings if fallback else 0
+    checks_box = [checks]
+
+    def direct(reason: str) -> CagResult:
+        """Last resort: RRT-Connect from start to goal in the time left (simplified)."""
+        left = timeout_s - (time.perf_counter() - t0)
+        if not fallback or left <= 0:
+            return CagResult(
+                None, True, len(stretches), time.perf_counter() - t0, checks_box[0], reason
+            )
+        sub = plan_ompl(scene, path[0], path[-1], "rrtconnect", left, seed, range, resolution)
+        checks_box[0] += sub.checks
+        ok = sub.solved
+        if ok:
+            _, seg, spent = segment_collisions(scene, sub.path, max_step)
+            checks_box[0] += spent
+            ok = not seg.any()
+        status = f"direct RRT-Connect after {reason}" if ok else f"{reason}; direct {sub.status}"
+        return CagResult(
+            sub.path if ok else None,
+            True,
+            len(stretches),
+            time.perf_counter() - t0,
+            checks_box[0],
+            status,
+        )
+
     pieces, windows, last = [], [], 0
     length = 0
-    for n, (a, b) in enumerate(stretches):
-        left = timeout_s - (time.perf_counter() - t0)
-        if left <= 0:
-            return result(None, True, len(stretches), f"timeout before stretch {n}")
-        # no OMPL simplification here: the shortcut below covers the stretch and its seams
-        sub = plan_ompl(
-            scene, path[a], path[b], "rrtconnect", left, seed + n, range, resolution, simplify=False
-        )
-        checks += sub.checks
-        if not sub.solved:
-            return result(None, True, len(stretches), f"stretch {n}: RRT-Connect {sub.status}")
-        pieces.append(path[last:a])
-        length += a - last
-        windows.append((length, length + len(sub.path) - 1))
-        pieces.append(sub.path)
-        length += len(sub.path)
+    i = 0
+    while i < len(stretches):
+        a, b = stretches[i]
+        j = i  # the last stretch this window covers
+        for attempt in builtins.range(1 + widenings):
+            left = timeout_s - reserve - (time.perf_counter() - t0)
+            if left <= 0:
+                return direct(f"timeout before stretch {i}")
+            # no OMPL simplification here: the shortcut below covers the stretch and its seams
+            sub = plan_ompl(
+                scene,
+                path[a],
+                path[b],
+                "rrtconnect",
+                min(stretch_share * timeout_s, left) if fallback else left,
+                seed + i + 1000 * attempt,
+                range,
+                resolution,
+                simplify=False,
+            )
+            checks_box[0] += sub.checks
+            if sub.solved:
+                break
+            if attempt == widenings:
+                return direct(f"stretch {i}: RRT-Connect {sub.status}")
+            # the free postures next to the stretch may sit in a narrow passage: widen the
+            # window by its own width to free postures farther out (swallowing stretches met)
+            w = max(1, b - a)
+            floor = max(0, last - 1)  # path[last - 1] is the previous window's free end
+            a = max(floor, a - w)
+            while a > floor and not free[a]:
+                a -= 1
+            b = min(len(path) - 1, b + w)
+            while j + 1 < len(stretches) and stretches[j + 1][0] <= b:
+                j += 1
+                b = max(b, stretches[j][1])
+            while b < len(path) - 1 and not free[b]:
+                b += 1
+        shared = a < last  # the window starts at the previous window's free end
+        if not shared:
+            pieces.append(path[last:a])
+            length += a - last
+        bridge = sub.path[1:] if shared else sub.path  # no repeated posture
+        windows.append((length - shared, length + len(bridge) - 1))
+        pieces.append(bridge)
+        length += len(bridge)
         last = b + 1
+        i = j + 1
     pieces.append(path[last:])
     joined = np.concatenate(pieces)
+    checks = checks_box[0]
     # shortcut from the last window back, so earlier window indices stay valid
     for lo, hi in reversed(windows):
         lo, hi = max(0, lo - shortcut_margin), min(len(joined) - 1, hi + shortcut_margin)
@@ -382,5 +457,74 @@ def cag_repair(
     _, seg_after, spent = segment_collisions(scene, joined, max_step)
     checks += spent
     if seg_after.any():
-        return result(None, True, len(stretches), "repaired path failed dense verification")
+        checks_box[0] = checks
+        return direct("repaired path failed dense verification")
     return result(joined, True, len(stretches), "repaired")
+
+
+# ----------------------------------------------------------------------------------- candidates
+@dataclass(frozen=True)
+class CandidateCheck:
+    """Which of K candidate joint paths is collision-free, checked cheaply first."""
+
+    chosen: int | None
+    """Index of the best densely free candidate (first free in ``order``), or None."""
+    colliding: np.ndarray
+    """(K,) colliding waypoints seen per candidate (the coarse pass counts all of a candidate's
+    coarse waypoints; a fine pass stops at its first hit): the fallback ranks by it."""
+    dense_checked: int
+    """Candidates that reached the dense check."""
+    checks: int
+    """Single-posture collision checks, all passes together."""
+
+    def fewest_colliding(self, order: np.ndarray) -> int:
+        """The candidate CAG starts from when none is free: fewest colliding waypoints seen,
+        ties broken by ``order`` (the objective's ranking)."""
+        rank = np.empty(len(order), dtype=int)
+        rank[np.asarray(order)] = np.arange(len(order))
+        return int(np.lexsort((rank, self.colliding))[0])
+
+
+def check_candidates(
+    scene: Scene,
+    paths: np.ndarray,
+    order: np.ndarray | None = None,
+    max_step: float = 0.01,
+    stride: int = 8,
+) -> CandidateCheck:
+    """Find the best collision-free path among candidates ``paths`` (K, T, 6) radians.
+
+    Three passes, cheapest first: (1) every ``stride``-th waypoint (and the last) of all K
+    candidates in one call; (2) for candidates free there, in ``order`` (best first; default
+    0..K-1), the remaining waypoints, stopping at the first collision; (3) the dense check
+    (:func:`segment_collisions`, step ``max_step``) of those free at every waypoint, stopping
+    at the first that passes. The chosen candidate is therefore densely free, and no candidate
+    ranked before it is. The verdict on any one candidate is that of the dense check alone.
+    """
+    paths = np.asarray(paths, dtype=float)
+    k, t = paths.shape[:2]
+    order = np.arange(k) if order is None else np.asarray(order)
+    coarse = np.unique(np.r_[np.arange(0, t, max(1, stride)), t - 1])
+    hit = scene.collides(paths[:, coarse].reshape(-1, 6)).reshape(k, len(coarse))
+    colliding = hit.sum(axis=1)
+    checks = hit.size
+    fine = np.setdiff1d(np.arange(t), coarse)
+    dense = 0
+    for c in map(int, order):
+        if colliding[c]:
+            continue
+        for lo in builtins.range(0, len(fine), _CHUNK):
+            part = scene.collides(paths[c, fine[lo : lo + _CHUNK]])
+            checks += len(part)
+            if part.any():
+                colliding[c] = int(part.sum())
+                break
+        if colliding[c]:
+            continue
+        dense += 1
+        _, segment, spent = segment_collisions(scene, paths[c], max_step)
+        checks += spent
+        if not segment.any():
+            return CandidateCheck(c, colliding, dense, checks)
+        colliding[c] = 1  # free waypoints, colliding between them
+    return CandidateCheck(None, colliding, dense, checks)

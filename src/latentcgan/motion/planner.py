@@ -1,0 +1,313 @@
+"""The latent planner as an object: load a model once, set a condition, plan many queries.
+
+    planner = latentcgan.Planner.load("models/full")
+    planner.set_condition(0.65, 0.0, 0.55)          # or set_condition(depth=image)
+    result = planner.plan(start, goal)              # result.path, result.seconds, result.status
+
+Per query (paper §Planning, batched): E once on the stacked start and goal, K candidate latent
+curves (the straight line and K - 1 quadratic Bézier curves, ``latent.candidate_curves``), G
+once on all K x T codes, the candidates checked cheapest first (``repair.check_candidates``:
+coarse waypoints of all, the rest with an early exit, the dense check of those free at every
+waypoint) and the best free one under the query's objective taken (objective None: shortest
+in joint space). CAG runs only when no candidate is free, from the one with the fewest
+colliding waypoints seen. With an objective, Adam runs from the chosen candidate, then CAG.
+
+The condition features of E and G (conv branch + FC_obs gates) are computed once in
+:meth:`Planner.set_condition` and kept, with the scene, for every query at that condition;
+index tensors are cached per batch shape, so a query does no set-up. ``model=None`` gives the
+joint-space baseline: the same curves with G = E = identity (scaled joint space).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from latentcgan.config import PlanParams
+from latentcgan.errors import InputError
+from latentcgan.planning.latent import (
+    candidate_controls,
+    candidate_curves,
+    candidate_order,
+    condition_gates,
+    generate_paths,
+    joint_array,
+    optimize_latent_paths,
+)
+from latentcgan.planning.repair import cag_repair, check_candidates, segment_collisions
+from latentcgan.world.scene import Condition, Scene, scale_joints, unscale_joints
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """The K candidates of one query and which one is collision-free (no CAG)."""
+
+    paths: np.ndarray
+    """(K, T, 6) generated joint paths, radians (candidate 0: the straight latent line)."""
+    latent: torch.Tensor
+    """(K, T, 6) the candidates' latent curves."""
+    chosen: int | None
+    """Best densely free candidate, or None."""
+    start_index: int
+    """The candidate CAG (or Adam) starts from: ``chosen``, else the fewest colliding."""
+    order: np.ndarray
+    """Candidates best first under the objective."""
+    checks: int
+    seconds: dict[str, float]
+    """``encoder``, ``generator``, ``check`` wall times (s)."""
+
+    @property
+    def free(self) -> bool:
+        return self.chosen is not None
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """One query planned: the path, what it cost, and what was repaired."""
+
+    path: np.ndarray | None
+    """(W, 6) densely collision-free joint path from the exact start to the exact goal (rad), or
+    None when CAG failed within the cap."""
+    generated: np.ndarray
+    """(T, 6) the generated path it started from (the chosen candidate, or Adam's result)."""
+    latent_path: np.ndarray
+    """(T, 6) that path's latent curve in [0, 1]^6 (scaled joints for the joint-space baseline)."""
+    candidate: int
+    """Index of the candidate used (0 = the straight line)."""
+    candidates: int
+    free_without_cag: bool
+    """A candidate was collision-free as generated (CAG had nothing to repair in it)."""
+    repaired: bool
+    """CAG repaired colliding stretches (or the seams to the exact start and goal)."""
+    stretches: int
+    status: str
+    """``free``, ``repaired``, CAG's fallback or its reason for failing."""
+    checks: int
+    seconds: dict[str, float] = field(default_factory=dict)
+    """Wall times (s): ``encoder``, ``generator``, ``check``, ``optimize``, ``cag``, ``total``."""
+    cost: float | None = None
+    """Adam's final objective cost (None without an objective)."""
+
+    @property
+    def solved(self) -> bool:
+        return self.path is not None
+
+    @property
+    def planning_s(self) -> float:
+        return self.seconds["total"]
+
+
+class Planner:
+    """Latent planning with condition features and the scene kept between queries."""
+
+    def __init__(
+        self,
+        model=None,
+        params: PlanParams | None = None,
+        scene: Scene | None = None,
+        dense_max_step: float = 0.01,
+    ):
+        self.model = model
+        self.params = params or PlanParams()
+        self.params.validate()
+        self.scene = scene if scene is not None else Scene()
+        self.dense_max_step = dense_max_step
+        self.depth: np.ndarray | None = None
+        self.condition_s = 0.0  # wall time of the last set_condition's features
+        self._gates: dict[str, list[torch.Tensor]] = {}
+        self._index: dict[int, torch.Tensor] = {}
+        self._controls: dict[int, np.ndarray] = {}
+        self._pair = torch.zeros(2, dtype=torch.long)
+
+    @classmethod
+    def load(cls, path: str | Path, params: PlanParams | None = None) -> Planner:
+        """A planner for ``models/<variant>`` (a folder holding model.pt) or a checkpoint."""
+        from latentcgan.learning.models import load_model
+
+        p = Path(path)
+        p = p / "model.pt" if p.is_dir() or p.suffix != ".pt" else p
+        if not p.is_file():
+            raise InputError(f"model {str(path)!r}: no checkpoint at {p}")
+        return cls(load_model(p), params)
+
+    # ------------------------------------------------------------------------------ condition
+    def set_condition(
+        self,
+        x: float | Condition | None = None,
+        y: float | None = None,
+        h: float | None = None,
+        depth: np.ndarray | None = None,
+    ) -> None:
+        """Move the scene's shelf to (x, y, h) metres (or a :class:`Condition`) and compute the
+        networks' condition features from its depth image (or from ``depth`` (60, 80), the
+        image a camera gave). ``depth`` alone keeps the scene's shelf where it is."""
+        if isinstance(x, Condition):
+            self.scene.set_condition(x.validate())
+        elif x is not None:
+            if y is None or h is None:
+                raise InputError("set_condition: expected x, y and h (metres) or a Condition")
+            self.scene.set_condition(Condition(float(x), float(y), float(h)).validate())
+        elif depth is None:
+            raise InputError("set_condition: expected a condition (x, y, h) or a depth image")
+        image = self.scene.depth_image() if depth is None else np.asarray(depth, np.float32)
+        if image.shape != (60, 80):
+            raise InputError(f"depth image: expected shape (60, 80), got {image.shape}")
+        self.depth = image
+        t0 = time.perf_counter()
+        self._gates = {}
+        if self.model is not None:
+            nets = {"encoder": self.model.encoder, "generator": self.model.generator}
+            self._gates = {k: condition_gates(net, image) for k, net in nets.items()}
+        self.condition_s = time.perf_counter() - t0
+
+    def _need_condition(self) -> None:
+        if self.depth is None:
+            raise InputError("no condition set: call planner.set_condition(x, y, h) first")
+
+    def _index_of(self, n: int) -> torch.Tensor:
+        if n not in self._index:
+            device = self._gates["generator"][0].device
+            self._index[n] = torch.zeros(n, dtype=torch.long, device=device)
+        return self._index[n]
+
+    def controls(self, k: int) -> np.ndarray:
+        if k not in self._controls:
+            self._controls[k] = candidate_controls(k, self.params.candidate_seed)
+        return self._controls[k]
+
+    # ------------------------------------------------------------------------------ queries
+    def encode(self, start, goal) -> torch.Tensor:
+        """(2, 6) latent codes of start and goal in one E call (scaled joints without a model)."""
+        x = torch.as_tensor(scale_joints(np.stack([start, goal])), dtype=torch.float32)
+        if self.model is None:
+            return x.clamp(0.0, 1.0)
+        gates = self._gates["encoder"]
+        with torch.no_grad():
+            z = self.model.encoder.forward_features(x.to(gates[0].device), gates, self._pair)
+        return z.clamp(0.0, 1.0).cpu()
+
+    def generate(self, latent: torch.Tensor) -> np.ndarray:
+        """(K, T, 6) joint paths (rad) of latent curves (K, T, 6), one G call for all codes."""
+        if self.model is None:
+            return unscale_joints(latent.double().clamp(0.0, 1.0).numpy())
+        gates = self._gates["generator"]
+        k = len(latent)
+        with torch.no_grad():
+            theta = generate_paths(
+                self.model.generator, latent.to(gates[0].device), gates, self._index_of(k)
+            )
+        return joint_array(theta)
+
+    def propose(self, start, goal, objective=None, candidates: int | None = None) -> Proposal:
+        """The K candidates of a query and the best free one (no CAG, no Adam)."""
+        self._need_condition()
+        k = self.params.candidates if candidates is None else int(candidates)
+        t0 = time.perf_counter()
+        z = self.encode(start, goal)
+        t1 = time.perf_counter()
+        latent = candidate_curves(z[0], z[1], self.controls(k), self.params.steps)
+        paths = self.generate(latent)
+        t2 = time.perf_counter()
+        order = candidate_order(paths, objective) if k > 1 else np.zeros(1, dtype=int)
+        check = check_candidates(self.scene, paths, order, self.dense_max_step)
+        t3 = time.perf_counter()
+        first = check.chosen if check.chosen is not None else check.fewest_colliding(order)
+        return Proposal(
+            paths,
+            latent,
+            check.chosen,
+            first,
+            order,
+            check.checks,
+            {"encoder": t1 - t0, "generator": t2 - t1, "check": t3 - t2},
+        )
+
+    def plan(
+        self,
+        start,
+        goal,
+        objective=None,
+        candidates: int | None = None,
+        seed: int | None = None,
+        timeout_s: float | None = None,
+    ) -> PlanResult:
+        """Plan start -> goal (postures (6,) rad) at the current condition; see the module doc.
+
+        ``objective``: None (the straight line / the shortest free candidate), a name of
+        ``latent.OBJECTIVES`` or a user cost (Adam, ``params.iterations`` steps). ``seed`` and
+        ``timeout_s`` override the params' CAG seed and cap.
+        """
+        from latentcgan.world.scene import validate_postures
+
+        start = validate_postures(start, "start")[0]
+        goal = validate_postures(goal, "goal")[0]
+        p = self.params
+        seed = p.seed if seed is None else seed
+        timeout_s = p.timeout_s if timeout_s is None else timeout_s
+        t0 = time.perf_counter()
+        prop = self.propose(start, goal, objective, candidates)
+        seconds = dict(prop.seconds)
+        k = prop.start_index
+        generated, latent_path, cost = prop.paths[k], prop.latent[k], None
+        free = prop.free
+        t1 = time.perf_counter()
+        if objective is not None and self.model is not None:
+            opt = optimize_latent_paths(
+                self.model.generator,
+                self._gates["generator"],
+                self._index_of(1),
+                latent_path[None],
+                objective=objective,
+                iterations=p.iterations,
+            )
+            generated, latent_path, cost = opt.joint_path[0], opt.latent_path[0], float(opt.cost[0])
+            free = False  # Adam moved it: CAG checks it afresh
+        seconds["optimize"] = time.perf_counter() - t1
+        t2 = time.perf_counter()
+        path, checks = None, prop.checks
+        if free:  # densely free already: only the seams to the exact start and goal are new
+            seams_free = True
+            for a, b in ((start, generated[0]), (generated[-1], goal)):
+                seam = np.stack([a, b])
+                _, seg, spent = segment_collisions(self.scene, seam, self.dense_max_step)
+                checks += spent
+                seams_free = seams_free and not seg.any()
+            if seams_free:  # what cag_repair returns for a free path, without its dense check
+                path = _join_ends(start, generated, goal)
+                status, repaired, stretches = "free", False, 0
+        if path is None:
+            cag = cag_repair(
+                self.scene, generated, start, goal, timeout_s, seed, self.dense_max_step
+            )
+            path, checks = cag.path, checks + cag.checks
+            status, repaired, stretches = cag.status, cag.needed, cag.stretches
+        seconds["cag"] = time.perf_counter() - t2
+        seconds["total"] = time.perf_counter() - t0
+        return PlanResult(
+            path=path,
+            generated=generated,
+            latent_path=np.asarray(latent_path, dtype=float),
+            candidate=k,
+            candidates=len(prop.paths),
+            free_without_cag=prop.free,
+            repaired=repaired,
+            stretches=stretches,
+            status=status,
+            checks=checks,
+            seconds=seconds,
+            cost=cost,
+        )
+
+
+def _join_ends(start: np.ndarray, path: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """The exact start and goal joined to a path's ends, as ``cag_repair`` joins them."""
+    parts = [path]
+    if not np.array_equal(path[0], start):
+        parts.insert(0, start[None])
+    if not np.array_equal(path[-1], goal):
+        parts.append(goal[None])
+    return np.concatenate(parts)

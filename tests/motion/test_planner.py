@@ -1,0 +1,164 @@
+"""The batched latent planner (issue 12): candidate curves, one G call for all of them, the
+cheap-first check, K = 1 as before, the CAG fallback, and the three-line Python API."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+import latentcgan
+from latentcgan.config import ModelParams, PlanParams
+from latentcgan.learning.models import build_model
+from latentcgan.motion.planner import Planner
+from latentcgan.planning import repair
+from latentcgan.planning.latent import (
+    candidate_controls,
+    candidate_curves,
+    latent_line,
+    plan_latent,
+)
+from latentcgan.planning.repair import cag_repair, check_candidates, segment_collisions
+from latentcgan.world.scene import Condition
+
+# left and right of the shelf: the straight joint line between them hits it (test_repair.py)
+START = np.array([1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
+GOAL = np.array([-1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
+STEPS = 40
+CONDITION = Condition(0.65, 0.0, 0.55)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def model():
+    """Tiny untrained model; E near the identity, G a non-linear warp of it (test_latent.py)."""
+    m = build_model(ModelParams(trunk=(32,) * 7, conv_channels=(2,) * 5, obs_width=16), seed=1)
+    return m
+
+
+def planner_for(model, scene, k: int) -> Planner:
+    planner = Planner(model, PlanParams(steps=STEPS, candidates=k, timeout_s=20.0), scene)
+    planner.set_condition(CONDITION)
+    return planner
+
+
+def test_candidates_start_with_the_straight_line_and_stay_in_the_cube():
+    zs, zg = torch.tensor([0.1] * 6), torch.tensor([0.8, 0.2, 0.5, 0.9, 0.3, 0.6])
+    curves = candidate_curves(zs, zg, candidate_controls(8, seed=0), STEPS)
+    assert curves.shape == (8, STEPS, 6)
+    assert torch.equal(curves[0], latent_line(zs[None], zg[None], STEPS)[0])
+    assert torch.equal(curves[:, 0], zs.expand(8, 6)) and torch.equal(
+        curves[:, -1], zg.expand(8, 6)
+    )
+    assert curves.min() >= 0 and curves.max() <= 1
+    assert not torch.allclose(curves[1], curves[0])  # the others are bent
+    # a larger K only adds curves; K = 1 is the line alone; seeded
+    assert np.array_equal(candidate_controls(16)[:7], candidate_controls(8))
+    assert len(candidate_curves(zs, zg, candidate_controls(1), STEPS)) == 1
+
+
+def test_a_batch_gives_the_same_paths_and_verdicts_as_one_by_one(model, scene):
+    planner = planner_for(model, scene, 8)
+    prop = planner.propose(START, GOAL)
+    for k in range(8):
+        alone = planner.generate(prop.latent[k : k + 1])[0]
+        assert np.allclose(alone, prop.paths[k], atol=1e-5)
+        _, segment, _ = segment_collisions(scene, prop.paths[k])
+        verdict = check_candidates(scene, prop.paths[k : k + 1]).chosen == 0
+        assert verdict == (not segment.any())
+    free = [k for k in range(8) if not segment_collisions(scene, prop.paths[k])[1].any()]
+    if free:  # the chosen one is the best free one under the ranking
+        ranked = [int(k) for k in prop.order if k in free]
+        assert prop.chosen == ranked[0]
+    else:
+        assert prop.chosen is None
+
+
+def test_the_chosen_candidate_is_densely_free(scene):
+    """Constructed: the straight joint line collides, a bent curve around the shelf does not."""
+    line = START + np.linspace(0, 1, STEPS)[:, None] * (GOAL - START)
+    t = np.linspace(0, 1, STEPS)[:, None]
+    up = np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0])  # shoulder lifted in the middle
+    bent = line + 4 * t * (1 - t) * up
+    paths = np.stack([line, line + 0.01, bent])
+    check = check_candidates(scene, paths, order=np.array([0, 1, 2]))
+    assert not scene.path_is_free(line)
+    if scene.path_is_free(bent):
+        assert check.chosen == 2
+        assert scene.path_is_free(paths[check.chosen], max_step=0.01)
+    assert check.colliding[0] > 0
+    assert check.fewest_colliding(np.array([0, 1, 2])) in (0, 1, 2)
+
+
+@pytest.mark.parametrize("start, goal", [(START, GOAL), (START, START * 0.9)])
+def test_k1_reproduces_the_straight_line_planner(model, scene, start, goal):
+    """K = 1: the same generated path and the same CAG result as plan_latent + cag_repair."""
+    scene.set_condition(CONDITION)
+    if not scene.is_free(goal):
+        pytest.skip("constructed goal collides")
+    planner = planner_for(model, scene, 1)
+    result = planner.plan(start, goal)
+    before = plan_latent(model, planner.depth, start, goal, steps=STEPS)
+    assert np.allclose(result.generated, before.joint_path, atol=1e-6)
+    cag = cag_repair(scene, before.joint_path, start, goal, 20.0, 0)
+    assert result.candidate == 0 and result.solved == cag.solved
+    assert result.status.split(" ")[0] == cag.status.split(" ")[0]
+    if cag.solved and cag.status == "free":
+        assert np.allclose(result.path, cag.path, atol=1e-6)
+    assert scene.path_is_free(result.path)
+
+
+def test_cag_widens_a_window_it_cannot_repair(scene, monkeypatch):
+    """The first RRT-Connect call on a stretch fails (a narrow passage, simulated): the window is
+    widened to free postures farther out and repaired; the path is densely free."""
+    real, calls = repair.plan_ompl, []
+
+    def flaky(scene_, a, b, *args, **kwargs):
+        calls.append((np.array(a), np.array(b), kwargs.get("simplify", True)))
+        if len(calls) == 1:
+            return repair.OmplResult(None, 0.0, 0.0, 0, "rrtconnect", "Timeout (simulated)")
+        return real(scene_, a, b, *args, **kwargs)
+
+    monkeypatch.setattr(repair, "plan_ompl", flaky)
+    line = START + np.linspace(0, 1, 200)[:, None] * (GOAL - START)
+    result = cag_repair(scene, line, seed=0, timeout_s=30.0)
+    assert result.status == "repaired", result.status
+    assert len(calls) == 2 and not calls[1][2]
+    idx = [[int(np.argmin(np.abs(line - q).sum(1))) for q in c[:2]] for c in calls]
+    assert idx[1][0] < idx[0][0] and idx[1][1] > idx[0][1]  # wider on both sides
+    assert scene.path_is_free(result.path)
+
+
+def test_cag_plans_start_to_goal_directly_as_a_last_resort(scene, monkeypatch):
+    real = repair.plan_ompl
+
+    def no_stretch(scene_, a, b, *args, **kwargs):
+        if not kwargs.get("simplify", True):  # every window repair fails
+            return repair.OmplResult(None, 0.0, 0.0, 0, "rrtconnect", "Timeout (simulated)")
+        return real(scene_, a, b, *args, **kwargs)
+
+    monkeypatch.setattr(repair, "plan_ompl", no_stretch)
+    line = START + np.linspace(0, 1, 200)[:, None] * (GOAL - START)
+    result = cag_repair(scene, line, seed=0, timeout_s=30.0)
+    assert result.solved and result.status.startswith("direct RRT-Connect"), result.status
+    assert np.array_equal(result.path[0], START) and np.array_equal(result.path[-1], GOAL)
+    assert scene.path_is_free(result.path)
+    # the paper's CAG alone (no fallback) fails on the same case
+    assert not cag_repair(scene, line, seed=0, timeout_s=30.0, fallback=False).solved
+
+
+def test_planner_api_in_three_lines(model):
+    """The README's three lines (there with Planner.load), on a tiny model."""
+    planner = latentcgan.Planner(model, PlanParams(steps=STEPS, timeout_s=20.0))
+    planner.set_condition(0.65, 0.0, 0.55)
+    result = planner.plan(START, GOAL)
+    assert result.solved and planner.scene.path_is_free(result.path)
+    assert np.array_equal(result.path[0], START) and np.array_equal(result.path[-1], GOAL)
+    assert result.seconds["total"] > 0 and result.candidates == 16
