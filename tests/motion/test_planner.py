@@ -82,19 +82,28 @@ def test_a_batch_gives_the_same_paths_and_verdicts_as_one_by_one(model, scene):
 
 
 def test_the_chosen_candidate_is_densely_free(scene):
-    """Constructed: the straight joint line collides, a bent curve around the shelf does not."""
-    line = START + np.linspace(0, 1, STEPS)[:, None] * (GOAL - START)
-    t = np.linspace(0, 1, STEPS)[:, None]
-    up = np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0])  # shoulder lifted in the middle
-    bent = line + 4 * t * (1 - t) * up
-    paths = np.stack([line, line + 0.01, bent])
-    check = check_candidates(scene, paths, order=np.array([0, 1, 2]))
-    assert not scene.path_is_free(line)
-    if scene.path_is_free(bent):
-        assert check.chosen == 2
-        assert scene.path_is_free(paths[check.chosen], max_step=0.01)
-    assert check.colliding[0] > 0
-    assert check.fewest_colliding(np.array([0, 1, 2])) in (0, 1, 2)
+    """Constructed: two colliding candidates (the straight joint line and a copy) and a free one
+    (an RRT-Connect path, subdivided): the check picks the free one, which passes the dense
+    check, and ranks the colliding ones by the waypoints seen colliding."""
+    scene.set_condition(CONDITION)
+    found = repair.plan_ompl(scene, START, GOAL, timeout_s=20.0, seed=0).path
+    n = 10  # postures per segment: the subdivided polyline is the planner's path itself
+    free = np.concatenate(
+        [
+            a + np.linspace(0, 1, n, endpoint=False)[:, None] * (b - a)
+            for a, b in zip(found[:-1], found[1:], strict=True)
+        ]
+        + [found[-1:]]
+    )
+    line = START + np.linspace(0, 1, len(free))[:, None] * (GOAL - START)
+    paths = np.stack([line, line[::-1].copy(), free])
+    check = check_candidates(scene, paths, order=np.array([1, 0, 2]))
+    assert not scene.path_is_free(line) and scene.path_is_free(free)
+    assert check.chosen == 2 and scene.path_is_free(paths[check.chosen], max_step=0.01)
+    assert check.colliding[0] > 0 and check.colliding[1] > 0 and check.colliding[2] == 0
+    none_free = check_candidates(scene, paths[:2], order=np.array([1, 0]))
+    assert none_free.chosen is None and none_free.dense_checked == 0
+    assert none_free.fewest_colliding(np.array([1, 0])) == 1  # a tie: the better ranked
 
 
 @pytest.mark.parametrize("start, goal", [(START, GOAL), (START, START * 0.9)])
