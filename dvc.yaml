@@ -156,6 +156,7 @@ stages:
       - src/latentcgan/experiments/stage_inputs.py
       - src/latentcgan/hardware.py
       - src/latentcgan/experiments/timing_race.py
+      - src/latentcgan/motion/planner.py
       - src/latentcgan/planning/latent.py
       - src/latentcgan/planning/repair.py
       - src/latentcgan/recording/episodes.py
@@ -190,6 +191,7 @@ stages:
       - pipeline/export.py
       - src/latentcgan/experiments/sample_exports.py
       - src/latentcgan/motion/solve.py
+      - src/latentcgan/motion/planner.py
       - src/latentcgan/motion/trajectory.py
       - src/latentcgan/recording/trajectory_mcap.py
       - src/latentcgan/recording/rerun_recordings.py

@@ -105,7 +105,7 @@ optimize:
 # start-goal pairs (96 of 330), 3 trials; RRT/RRT-Connect/CAG capped at 5 s (paper: 60 s = paper profile).
 timing:
   variant: full
-  queries_per_pair: 16
+  queries_per_pair: null
   trials: 3
   timeout_s: 5.0
   cag_timeout_s: 5.0
@@ -119,6 +119,8 @@ timing:
   seed: 0
   device: cpu
   threads: 1
+  candidates: 16
+  candidate_seed: 0
 # Time parameterisation (config.TrajectoryParams): TOPP-RA under the UR5e limits, 500 Hz samples.
 trajectory:
   velocity_limit: 3.141592653589793
@@ -136,6 +138,8 @@ plan:
   seed: 0
   retime_repairs: 2
   retime_margin: 0.005
+  candidates: 16
+  candidate_seed: 0
 # Sample trajectories (config.ExportParams): exports/*.mcap and logs/rerun/export/*.rrd.
 export:
   conditions: 3

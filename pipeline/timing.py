@@ -3,6 +3,7 @@
 from latentcgan.config import TimingParams
 from latentcgan.experiments.stage_inputs import load_stage_inputs
 from latentcgan.experiments.timing_race import (
+    condition_feature_stats,
     growth_rows,
     growth_slopes,
     log_trials,
@@ -20,13 +21,17 @@ if __name__ == "__main__":
     run = load_stage_inputs("timing", "timing", TimingParams)
     params, model, queries = run.params, run.model, run.queries
     rows = select_queries(queries, params.queries_per_pair)
-    trials = run_timing(model, run.scene, queries, run.depth, rows, params)
+    trials, features_s = run_timing(model, run.scene, queries, run.depth, rows, params)
     machine = machine_description(params.threads)
     metrics = summarize(trials, queries, params)
     growth = growth_rows(trials)
     device = str(next(model.generator.parameters()).device)
     metrics.update(
-        machine=machine, device=device, growth_slopes=growth_slopes(growth), variant=params.variant
+        machine=machine,
+        device=device,
+        growth_slopes=growth_slopes(growth),
+        variant=params.variant,
+        condition_features_ms=condition_feature_stats(features_s),
     )
     write_json("metrics/timing.json", metrics)
     write_json("plots/timing/growth.json", growth)

@@ -31,8 +31,10 @@ timing:
   timeout_s: 2.0
   cag_timeout_s: 2.0
   steps: 40
+  candidates: 4
 plan:
   steps: 40
+  candidates: 4
   iterations: 20
   timeout_s: 10.0
 export:

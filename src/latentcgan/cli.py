@@ -165,6 +165,13 @@ def _add_plan(sub) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="OMPL seed (RRT-Connect, CAG)")
     p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="planner time cap")
+    p.add_argument(
+        "--candidates",
+        type=int,
+        metavar="K",
+        help="candidate latent curves per query (default: plan.candidates' default, 16; "
+        "1 = the straight line alone; latent planner)",
+    )
     p.set_defaults(func=_cmd_plan)
 
 
@@ -197,6 +204,10 @@ def _cmd_plan(args) -> int:
         raise InputError(f"--timeout {args.timeout}: expected a positive number of seconds")
     if args.iterations < 0:
         raise InputError(f"--iterations {args.iterations}: expected >= 0")
+    if args.candidates is None:
+        args.candidates = PlanParams().candidates
+    if args.candidates < 1:
+        raise InputError(f"--candidates {args.candidates}: expected >= 1")
     out = _output_path(args.out, ".mcap", "--out")
     rrd = _output_path(args.rrd, ".rrd", "--rrd") if args.rrd else None
     model = None
@@ -207,11 +218,35 @@ def _cmd_plan(args) -> int:
     scene = Scene(condition)
     start, goal = check_query(scene, start, goal)
     depth = scene.depth_image()
-    params = PlanParams(timeout_s=float(args.timeout), seed=args.seed, iterations=args.iterations)
+    params = PlanParams(
+        timeout_s=float(args.timeout),
+        seed=args.seed,
+        iterations=args.iterations,
+        candidates=args.candidates,
+    )
     traj_params = TrajectoryParams()
+    planner, cold = None, None
+    if model is not None:  # load and warm once, before the clock (first torch calls are slow)
+        from latentcgan.motion.planner import Planner
+
+        planner = Planner(model, params, scene)
+        planner.set_condition(depth=depth)
+        cold = planner.propose(start, goal).seconds
+    from latentcgan.planning.repair import warm_up_ompl
+
+    warm_up_ompl()
     try:
         solution = solve_query(
-            scene, start, goal, args.planner, args.objective, model, depth, params, traj_params
+            scene,
+            start,
+            goal,
+            args.planner,
+            args.objective,
+            model,
+            depth,
+            params,
+            traj_params,
+            latent_planner=planner,
         )
         info = ExportInfo(args.planner, args.objective, solution.extra)
         data = export_bytes(scene, solution.trajectory, info, traj_params)
@@ -226,6 +261,11 @@ def _cmd_plan(args) -> int:
         f"{args.planner}, objective {args.objective}"
     )
     print(solution.summary())
+    if cold is not None:
+        print(
+            f"first call:      {sum(cold.values()) * 1e3:.1f} ms for E, G and the check (cold, "
+            "before the clock; the planning time above is warm)"
+        )
     print(f"wrote {out}" + (f" and {rrd}" if rrd else ""))
     return 0
 

@@ -448,8 +448,15 @@ class TimingParams:
     """torch device of E and G: ``cpu``, ``cuda``, or ``auto`` (cuda when available)."""
     threads: int = 1
     """torch intra-op threads (the machine has 2 cores shared by everyone)."""
+    candidates: int = 16
+    """K candidate latent curves per query for "Ours" and the joint-space-curves baseline
+    (Table 3 also shows "Ours w/o CAG" at K = 1, the paper's straight line)."""
+    candidate_seed: int = 0
+    """Seed of the candidates' Bézier control points."""
 
     def validate(self) -> None:
+        if self.candidates < 1:
+            raise InputError(f"params key timing.candidates={self.candidates}: expected >= 1")
         if self.queries_per_pair is not None and self.queries_per_pair < 1:
             raise InputError("params key timing.queries_per_pair: expected null or >= 1")
         if self.trials < 1 or self.steps < 2 or self.threads < 1 or self.shortcut_margin < 0:

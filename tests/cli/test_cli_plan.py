@@ -122,6 +122,7 @@ BAD = {
     "missing model": (["--planner", "latent", "--model", "/nonexistent/full"], "no such model"),
     "corrupt model": (["--planner", "latent", "--model", "CORRUPT"], "not a readable"),
     "wrong output suffix": (["--out", "OUT.txt"], ".mcap"),
+    "no candidates": (["--candidates", "0"], "candidates"),
 }
 
 

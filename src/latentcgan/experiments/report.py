@@ -222,7 +222,12 @@ def table3_figure(timing: dict | None, path: Path) -> Path | None:
     """Planning time per method and start-goal pair, log scale, with the paper's means."""
     if not timing:
         return None
-    from latentcgan.experiments.timing_race import METHOD_LABELS, METHODS, PAPER_TABLE3
+    from latentcgan.experiments.timing_race import (
+        METHOD_LABELS,
+        METHODS,
+        PAPER_METHOD,
+        PAPER_TABLE3,
+    )
 
     pairs = list(timing["pairs"])
     fig, ax = plt.subplots(figsize=(12, 4))
@@ -234,7 +239,7 @@ def table3_figure(timing: dict | None, path: Path) -> Path | None:
         ax.bar(x, med, width, color=f"C{mi}", label=f"{METHOD_LABELS[method]} (median)")
         paper = []
         for p in pairs:
-            row = PAPER_TABLE3.get(tuple(p.split("-")), {}).get(method)
+            row = PAPER_TABLE3.get(tuple(p.split("-")), {}).get(PAPER_METHOD.get(method, method))
             paper.append(np.nan if row is None else row[1])  # (success, mean ms, sd, ...)
         ax.scatter(x, paper, marker="_", s=200, color="k", zorder=3)
     ax.scatter([], [], marker="_", s=200, color="k", label="paper (mean)")

@@ -67,6 +67,12 @@ def export_samples(
         rows = np.flatnonzero(test & (queries.condition_index == index))
         scene.set_condition(Condition(*(float(v) for v in queries.condition[rows[0]])))
         depth = grid["depth"][int(index)]  # conditions.npz is in grid order
+        planner = None
+        if model is not None:  # condition features once per condition, kept for its queries
+            from latentcgan.motion.planner import Planner
+
+            planner = Planner(model, plan_params, scene)
+            planner.set_condition(depth=depth)
         for row in rows:
             for objective in objectives:
                 stem = f"c{index:03d}_q{int(queries.query_index[row])}_{objective}"
@@ -92,6 +98,7 @@ def export_samples(
                         depth,
                         plan_params,
                         trajectory_params,
+                        latent_planner=planner,
                     )
                     info = ExportInfo(
                         params.planner,

@@ -110,8 +110,11 @@ class Planner:
         params: PlanParams | None = None,
         scene: Scene | None = None,
         dense_max_step: float = 0.01,
+        cag_options: dict | None = None,
     ):
         self.model = model
+        self.cag_options = dict(cag_options or {})
+        """Extra keywords of ``repair.cag_repair`` (``resolution``, ``shortcut_margin``, ...)."""
         self.params = params or PlanParams()
         self.params.validate()
         self.scene = scene if scene is not None else Scene()
@@ -281,7 +284,14 @@ class Planner:
                 status, repaired, stretches = "free", False, 0
         if path is None:
             cag = cag_repair(
-                self.scene, generated, start, goal, timeout_s, seed, self.dense_max_step
+                self.scene,
+                generated,
+                start,
+                goal,
+                timeout_s,
+                seed,
+                self.dense_max_step,
+                **self.cag_options,
             )
             path, checks = cag.path, checks + cag.checks
             status, repaired, stretches = cag.status, cag.needed, cag.stretches

@@ -129,11 +129,15 @@ def solve_query(
     depth: np.ndarray | None = None,
     params: PlanParams | None = None,
     trajectory_params: TrajectoryParams | None = None,
+    latent_planner=None,
 ) -> Solution:
     """Plan, repair and time one query at the scene's current condition.
 
-    Raises :class:`InputError` for bad input, :class:`PlanningError` when no collision-free path
-    was found and ``trajectory.TrajectoryError`` when no verified timing exists.
+    ``latent_planner`` (a :class:`motion.planner.Planner` set to the scene's condition) keeps
+    the model's condition features between queries; without it one is made from ``model`` and
+    ``depth``. Raises :class:`InputError` for bad input, :class:`PlanningError` when no
+    collision-free path was found and ``trajectory.TrajectoryError`` when no verified timing
+    exists.
     """
     params = params or PlanParams()
     trajectory_params = trajectory_params or TrajectoryParams()
@@ -156,31 +160,34 @@ def solve_query(
         stages = ["RRT-Connect (OMPL, simplified)"]
         cag_repaired, stretches = None, 0
     else:
-        if model is None or depth is None:
-            raise InputError("the latent planner needs a model and the condition's depth image")
-        from latentcgan.planning.latent import plan_latent
+        if latent_planner is None:
+            if model is None or depth is None:
+                raise InputError("the latent planner needs a model and the condition's depth image")
+            from latentcgan.motion.planner import Planner
 
-        plan = plan_latent(
-            model,
-            depth,
-            start,
-            goal,
-            objective=None if objective == "none" else objective,
-            steps=params.steps,
-            iterations=params.iterations,
+            latent_planner = Planner(model, params, scene)
+            latent_planner.set_condition(depth=depth)
+        plan = latent_planner.plan(start, goal, None if objective == "none" else objective)
+        k = plan.candidates
+        stages = ["E (start, goal)"]
+        stages.append(
+            f"latent line ({params.steps} waypoints)"
+            if k == 1
+            else f"{k} latent curves ({params.steps} waypoints, one G call), "
+            + (f"curve {plan.candidate} chosen" if plan.candidate else "straight line chosen")
         )
-        stages = ["E (start, goal)", f"latent line ({params.steps} waypoints)"]
         if objective != "none":
             stages.append(f"Adam on {objective} ({params.iterations} it.)")
         stages.append("G")
-        repair = cag_repair(scene, plan.joint_path, start, goal, params.timeout_s, params.seed)
-        if repair.path is None:
+        if plan.path is None:
             raise PlanningError(
-                f"CAG could not make the generated path collision-free: {repair.status}"
+                f"CAG could not make the generated path collision-free: {plan.status}"
             )
-        stages.append("CAG" + (" (repaired)" if repair.needed else " (no repair needed)"))
-        path, planning_s = repair.path, plan.seconds + repair.time_s
-        cag_repaired, stretches = repair.needed, repair.stretches
+        stages.append("CAG" + (" (repaired)" if plan.repaired else " (no repair needed)"))
+        if plan.status.startswith("direct"):
+            stages[-1] = "CAG (" + plan.status + ")"
+        path, planning_s = plan.path, plan.planning_s
+        cag_repaired, stretches = plan.repaired, plan.stretches
         latent = plan.latent_path
         if plan.cost is not None:
             extra["objective_cost"] = f"{plan.cost:.6g}"

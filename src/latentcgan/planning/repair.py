@@ -67,6 +67,11 @@ def _ompl():
     return ob, og, ou
 
 
+def warm_up_ompl() -> None:
+    """Import OMPL's modules now (~0.1-1 s on first use) so that no planner's clock pays it."""
+    _ompl()
+
+
 def _seed(ou, seed: int) -> None:
     """Reseed OMPL's seed generator (planners and samplers made after this are repeatable).
 
