@@ -12,6 +12,12 @@ time and for a batch of K paths of K queries (one E and one G call). The generat
 path are counted from its layer shapes (2 x multiply-adds) and set against the machine's
 measured matmul rate (one large float32 GEMM at the same thread count). RRT-Connect runs on the
 same queries in the same process, seeded, with the project's defaults (simplification included).
+
+Issue 12: the per-query cost of the :class:`latentcgan.motion.planner.Planner` (condition
+features cached per condition, one E call, one G call on all K x T codes, the cheap-first
+check), for K = 1 and each ``--candidates`` K, median over the queries of each query's median
+over ``--repeats``, set against RRT-Connect's median on the same queries (ratios), with the
+success rate without CAG. ``--queries`` can be all test queries (``--queries 0``).
 """
 
 from __future__ import annotations
@@ -84,6 +90,43 @@ def matmul_rate(threads: int, n: int = 1024, repeats: int = 5) -> float:
     return 2 * n**3 / t
 
 
+def planner_costs(model, scene, depth, starts, goals, conds, args) -> dict:
+    """Per K: median (over queries) of the per-query median wall time of Planner.propose, its
+    parts, and the share of queries with a collision-free candidate (no CAG)."""
+    from latentcgan.config import PlanParams
+    from latentcgan.motion.planner import Planner
+
+    out = {}
+    for k in args.candidates:
+        planner = Planner(model, PlanParams(steps=args.steps, candidates=k), scene)
+        per, parts, free, feats = [], {"encoder": [], "generator": [], "check": []}, 0, []
+        last = None
+        for i in range(len(starts)):
+            if last is None or conds[i] != last or not np.array_equal(depth[i], depth[i - 1]):
+                scene.set_condition(conds[i])
+                planner.set_condition(depth=depth[i])
+                feats.append(planner.condition_s)
+                last = conds[i]
+            planner.propose(starts[i], goals[i])  # first call at a condition: warm caches
+            runs = [planner.propose(starts[i], goals[i]) for _ in range(args.repeats)]
+            totals = [sum(r.seconds.values()) for r in runs]
+            j = int(np.argsort(totals)[len(totals) // 2])
+            per.append(totals[j])
+            for key in parts:
+                parts[key].append(runs[j].seconds[key])
+            free += runs[0].free
+        out[str(k)] = {
+            "median_ms": 1e3 * float(np.median(per)),
+            "mean_ms": 1e3 * float(np.mean(per)),
+            "parts_median_ms": {key: 1e3 * float(np.median(v)) for key, v in parts.items()},
+            "free_without_cag": free / len(starts),
+            "condition_features_ms": 1e3 * float(np.median(feats)),
+            "queries": len(starts),
+        }
+        print(f"K={k}: {out[str(k)]}")
+    return out
+
+
 def load(args):
     if args.untrained:
         from latentcgan.config import ModelParams, load_section
@@ -103,7 +146,7 @@ def queries_for(args, scene: Scene):
         from latentcgan.world.queries import load_queries
 
         q = load_queries(path).of_split("test")
-        rows = np.arange(min(args.queries, len(q)))
+        rows = np.arange(len(q) if args.queries == 0 else min(args.queries, len(q)))
         depth = load_npz("data/conditions.npz")["depth"][q.condition_index[rows]]
         conds = [Condition(*map(float, c)) for c in q.condition[rows]]
         return depth, q.start[rows], q.goal[rows], conds, "data/queries.npz (test)"
@@ -124,11 +167,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="models/full/model.pt")
     parser.add_argument("--untrained", action="store_true")
-    parser.add_argument("--queries", type=int, default=12)
+    parser.add_argument("--queries", type=int, default=12, help="0 = every test query")
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 8, 32])
+    parser.add_argument("--candidates", type=int, nargs="+", default=[1, 16])
     parser.add_argument("--out", default="benchmarks/results/planning.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -136,6 +180,7 @@ def main() -> None:
     scene = Scene()
     depth, starts, goals, conds, source = queries_for(args, scene)
     nq = len(starts)
+    planner_rows = planner_costs(model, scene, depth, starts, goals, conds, args)
     one = torch.zeros(1, dtype=torch.long)
 
     def encoder_one(i):
@@ -209,7 +254,11 @@ def main() -> None:
         + batched[best_batch]["generator_ms_per_path"]
         + single["check_ms"]
     )
+    for row in planner_rows.values():
+        row["ratio_to_rrtconnect_median"] = row["median_ms"] / rrt_med if rrt_med else None
     result = {
+        "planner_per_query": planner_rows,
+        "load": "the other of the machine's 2 cores ran the team's training run throughout",
         "machine": machine_description(args.threads),
         "model": model_name,
         "queries": nq,

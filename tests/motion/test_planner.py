@@ -18,12 +18,15 @@ from latentcgan.planning.latent import (
     latent_line,
     plan_latent,
 )
-from latentcgan.planning.repair import cag_repair, check_candidates, segment_collisions
+from latentcgan.planning.repair import cag_repair, check_candidates
 from latentcgan.world.scene import Condition
 
 # left and right of the shelf: the straight joint line between them hits it (test_repair.py)
 START = np.array([1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
 GOAL = np.array([-1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
+# a query where some joint-space Bézier curves are free and the straight line is not
+START2 = np.array([0.9413, -1.2464, 1.6022, -0.5386, 2.5371, -2.1708])
+GOAL2 = np.array([-0.9527, -1.0745, -0.0377, 0.1396, -0.1317, 0.2585])
 STEPS = 40
 CONDITION = Condition(0.65, 0.0, 0.55)
 
@@ -65,20 +68,31 @@ def test_candidates_start_with_the_straight_line_and_stay_in_the_cube():
 
 
 def test_a_batch_gives_the_same_paths_and_verdicts_as_one_by_one(model, scene):
+    """All K curves through G in one call = each alone; the proposal's choice = the best (in its
+    ranking) of the candidates that are densely free when checked one by one. The joint-space
+    planner (G = E = identity) on a query where the line collides and some curves do not."""
+    scene.set_condition(CONDITION)
     planner = planner_for(model, scene, 8)
-    prop = planner.propose(START, GOAL)
-    for k in range(8):
-        alone = planner.generate(prop.latent[k : k + 1])[0]
-        assert np.allclose(alone, prop.paths[k], atol=1e-5)
-        _, segment, _ = segment_collisions(scene, prop.paths[k])
-        verdict = check_candidates(scene, prop.paths[k : k + 1]).chosen == 0
-        assert verdict == (not segment.any())
-    free = [k for k in range(8) if not segment_collisions(scene, prop.paths[k])[1].any()]
-    if free:  # the chosen one is the best free one under the ranking
-        ranked = [int(k) for k in prop.order if k in free]
-        assert prop.chosen == ranked[0]
-    else:
-        assert prop.chosen is None
+    latent = planner.propose(START, GOAL).latent
+    batch = planner.generate(latent)
+    alone = np.stack([planner.generate(latent[k : k + 1])[0] for k in range(8)])
+    assert np.allclose(batch, alone, atol=1e-5)
+
+    joint = Planner(None, PlanParams(steps=STEPS, candidates=8), scene)
+    joint.set_condition(CONDITION)
+    prop = joint.propose(START2, GOAL2)
+    alone = np.stack([joint.generate(prop.latent[k : k + 1])[0] for k in range(8)])
+    free = [k for k in range(8) if scene.path_is_free(alone[k], max_step=0.01)]
+    assert 0 not in free and len(free) >= 1  # the constructed mix
+    verdicts = [check_candidates(scene, alone[k : k + 1]).chosen == 0 for k in range(8)]
+    assert verdicts == [k in free for k in range(8)]
+    ranked = [int(k) for k in prop.order if k in free]
+    assert prop.chosen == ranked[0] and np.allclose(prop.path, alone[prop.chosen])
+    before = prop.order[: list(prop.order).index(prop.chosen)]  # ranked better, seen colliding
+    assert (prop.colliding[free] == 0).all() and (prop.colliding[before] > 0).all()
+    result = joint.plan(START2, GOAL2)  # a free candidate: no CAG, only the seams checked
+    assert result.free_without_cag and not result.repaired and result.candidate == prop.chosen
+    assert scene.path_is_free(result.path)
 
 
 def test_the_chosen_candidate_is_densely_free(scene):

@@ -204,9 +204,9 @@ class LatentTimer:
         p = self.params
         planner = self.joint if method == "joint_curves" else self.ours
         k = 1 if method == "ours_wo_cag_k1" else p.candidates
-        prop = planner.propose(start, goal, candidates=k)
-        path = prop.paths[prop.start_index]
-        flange = scene.flange_position(np.stack([start, goal, path[0], path[-1]]))
+        prop = planner.propose(start, goal, candidates=k, need_path=False)
+        path = prop.path
+        flange = scene.flange_position(np.stack([start, goal, *prop.ends]))
         errors = np.linalg.norm(flange[2:] - flange[:2], axis=1)
         success = prop.free and bool((errors < p.success_threshold).all())
         sec = prop.seconds
@@ -217,7 +217,7 @@ class LatentTimer:
             success,
             sec["encoder"] + sec["generator"] + sec["check"],
             prop.checks,
-            flange_length(scene, path),
+            flange_length(scene, path) if path is not None else None,
             path,
             {
                 "encoder_s": sec["encoder"],

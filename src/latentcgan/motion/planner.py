@@ -46,16 +46,21 @@ from latentcgan.world.scene import Condition, Scene, scale_joints, unscale_joint
 class Proposal:
     """The K candidates of one query and which one is collision-free (no CAG)."""
 
-    paths: np.ndarray
-    """(K, T, 6) generated joint paths, radians (candidate 0: the straight latent line)."""
+    path: np.ndarray | None
+    """(T, 6) the generated joint path of ``start_index`` (rad), or None (``need_path=False``
+    and no candidate free)."""
+    ends: np.ndarray
+    """(2, 6) the generated ends G(E(start)), G(E(goal)) (the same for every candidate)."""
     latent: torch.Tensor
-    """(K, T, 6) the candidates' latent curves."""
+    """(K, T, 6) the candidates' latent curves (candidate 0: the straight latent line)."""
     chosen: int | None
     """Best densely free candidate, or None."""
     start_index: int
     """The candidate CAG (or Adam) starts from: ``chosen``, else the fewest colliding."""
     order: np.ndarray
-    """Candidates best first under the objective."""
+    """Candidates best first under the objective (K > 1: on their coarse waypoints)."""
+    colliding: np.ndarray
+    """(K,) colliding waypoints seen per candidate (coarse pass: all; fine: to the first)."""
     checks: int
     seconds: dict[str, float]
     """``encoder``, ``generator``, ``check`` wall times (s)."""
@@ -119,6 +124,7 @@ class Planner:
         self.params.validate()
         self.scene = scene if scene is not None else Scene()
         self.dense_max_step = dense_max_step
+        self.stride = 8  # coarse waypoints: every 8th (and the last), checked first
         self.depth: np.ndarray | None = None
         self.condition_s = 0.0  # wall time of the last set_condition's features
         self._gates: dict[str, list[torch.Tensor]] = {}
@@ -205,28 +211,70 @@ class Planner:
             )
         return joint_array(theta)
 
-    def propose(self, start, goal, objective=None, candidates: int | None = None) -> Proposal:
-        """The K candidates of a query and the best free one (no CAG, no Adam)."""
+    def propose(
+        self, start, goal, objective=None, candidates: int | None = None, need_path: bool = True
+    ) -> Proposal:
+        """The K candidates of a query and the best free one (no CAG, no Adam).
+
+        K = 1: G on the line's T codes, then the check (the paper's planner). K > 1: G once on
+        the coarse waypoints (every ``stride``-th and the last) of all K curves and those checked
+        in one call; the candidates free there are ranked under the objective on their coarse
+        waypoints, G runs once on the full curves of those survivors, and
+        ``repair.check_candidates`` takes the best densely free one. When none is free, the full
+        path of the fewest-colliding candidate is generated (skipped with ``need_path=False``:
+        then ``path`` is None and only ``ends`` is known).
+        """
         self._need_condition()
         k = self.params.candidates if candidates is None else int(candidates)
         t0 = time.perf_counter()
         z = self.encode(start, goal)
         t1 = time.perf_counter()
         latent = candidate_curves(z[0], z[1], self.controls(k), self.params.steps)
-        paths = self.generate(latent)
-        t2 = time.perf_counter()
-        order = candidate_order(paths, objective) if k > 1 else np.zeros(1, dtype=int)
-        check = check_candidates(self.scene, paths, order, self.dense_max_step)
+        t_gen = 0.0
+        if k == 1:
+            order = np.zeros(1, dtype=int)
+            paths = self.generate(latent)
+            t_gen = time.perf_counter() - t1
+            check = check_candidates(self.scene, paths, order, self.dense_max_step, self.stride)
+            chosen, colliding, checks = check.chosen, check.colliding, check.checks
+            first, path, ends = 0, paths[0], paths[0, [0, -1]]
+        else:
+            t = latent.shape[1]
+            coarse = np.unique(np.r_[np.arange(0, t, self.stride), t - 1])
+            coarse_paths = self.generate(latent[:, coarse])  # (K, C, 6): one G call
+            t_gen += time.perf_counter() - t1
+            hit = self.scene.collides(coarse_paths.reshape(-1, 6)).reshape(k, len(coarse))
+            colliding, checks = hit.sum(axis=1), hit.size
+            order = candidate_order(coarse_paths, objective)
+            survivors = [int(c) for c in order if colliding[c] == 0]
+            chosen, path, ends = None, None, coarse_paths[0, [0, -1]]
+            if survivors:
+                tg = time.perf_counter()
+                full = self.generate(latent[survivors])  # one G call for the survivors
+                t_gen += time.perf_counter() - tg
+                check = check_candidates(self.scene, full, None, self.dense_max_step, self.stride)
+                checks += check.checks
+                colliding[survivors] += check.colliding
+                if check.chosen is not None:
+                    chosen, path = survivors[check.chosen], full[check.chosen]
+            rank = np.empty(k, dtype=int)
+            rank[order] = np.arange(k)
+            first = chosen if chosen is not None else int(np.lexsort((rank, colliding))[0])
+            if path is None and need_path:
+                tg = time.perf_counter()
+                path = self.generate(latent[first : first + 1])[0]
+                t_gen += time.perf_counter() - tg
         t3 = time.perf_counter()
-        first = check.chosen if check.chosen is not None else check.fewest_colliding(order)
         return Proposal(
-            paths,
+            path,
+            ends,
             latent,
-            check.chosen,
+            chosen,
             first,
             order,
-            check.checks,
-            {"encoder": t1 - t0, "generator": t2 - t1, "check": t3 - t2},
+            colliding,
+            checks,
+            {"encoder": t1 - t0, "generator": t_gen, "check": t3 - t1 - t_gen},
         )
 
     def plan(
@@ -255,7 +303,7 @@ class Planner:
         prop = self.propose(start, goal, objective, candidates)
         seconds = dict(prop.seconds)
         k = prop.start_index
-        generated, latent_path, cost = prop.paths[k], prop.latent[k], None
+        generated, latent_path, cost = prop.path, prop.latent[k], None
         free = prop.free
         t1 = time.perf_counter()
         if objective is not None and self.model is not None:
@@ -302,7 +350,7 @@ class Planner:
             generated=generated,
             latent_path=np.asarray(latent_path, dtype=float),
             candidate=k,
-            candidates=len(prop.paths),
+            candidates=len(prop.latent),
             free_without_cag=prop.free,
             repaired=repaired,
             stretches=stretches,
