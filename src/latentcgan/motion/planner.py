@@ -125,6 +125,7 @@ class Planner:
         self.scene = scene if scene is not None else Scene()
         self.dense_max_step = dense_max_step
         self.stride = 8  # coarse waypoints: every 8th (and the last), checked first
+        self.survivor_batch = 4  # full curves generated per G call among coarse survivors
         self.depth: np.ndarray | None = None
         self.condition_s = 0.0  # wall time of the last set_condition's features
         self._gates: dict[str, list[torch.Tensor]] = {}
@@ -219,8 +220,9 @@ class Planner:
         K = 1: G on the line's T codes, then the check (the paper's planner). K > 1: G once on
         the coarse waypoints (every ``stride``-th and the last) of all K curves and those checked
         in one call; the candidates free there are ranked under the objective on their coarse
-        waypoints, G runs once on the full curves of those survivors, and
-        ``repair.check_candidates`` takes the best densely free one. When none is free, the full
+        waypoints, and G runs on the full curves of those survivors, ``survivor_batch`` per
+        call best first, until ``repair.check_candidates`` finds a densely free one (the best
+        free one in the ranking). When none is free, the full
         path of the fewest-colliding candidate is generated (skipped with ``need_path=False``:
         then ``path`` is None and only ``ends`` is known).
         """
@@ -248,15 +250,19 @@ class Planner:
             order = candidate_order(coarse_paths, objective)
             survivors = [int(c) for c in order if colliding[c] == 0]
             chosen, path, ends = None, None, coarse_paths[0, [0, -1]]
-            if survivors:
+            for lo in range(0, len(survivors), self.survivor_batch):
+                batch = survivors[lo : lo + self.survivor_batch]  # best ranked first
                 tg = time.perf_counter()
-                full = self.generate(latent[survivors])  # one G call for the survivors
+                full = self.generate(latent[batch])  # one G call per batch of survivors
                 t_gen += time.perf_counter() - tg
-                check = check_candidates(self.scene, full, None, self.dense_max_step, self.stride)
+                check = check_candidates(
+                    self.scene, full, None, self.dense_max_step, self.stride, coarse_done=True
+                )
                 checks += check.checks
-                colliding[survivors] += check.colliding
+                colliding[batch] += check.colliding
                 if check.chosen is not None:
-                    chosen, path = survivors[check.chosen], full[check.chosen]
+                    chosen, path = batch[check.chosen], full[check.chosen]
+                    break
             rank = np.empty(k, dtype=int)
             rank[order] = np.arange(k)
             first = chosen if chosen is not None else int(np.lexsort((rank, colliding))[0])

@@ -496,6 +496,7 @@ def check_candidates(
     order: np.ndarray | None = None,
     max_step: float = 0.01,
     stride: int = 8,
+    coarse_done: bool = False,
 ) -> CandidateCheck:
     """Find the best collision-free path among candidates ``paths`` (K, T, 6) radians.
 
@@ -505,14 +506,18 @@ def check_candidates(
     (:func:`segment_collisions`, step ``max_step``) of those free at every waypoint, stopping
     at the first that passes. The chosen candidate is therefore densely free, and no candidate
     ranked before it is. The verdict on any one candidate is that of the dense check alone.
+    ``coarse_done``: the caller found every candidate free at the coarse waypoints already
+    (pass 1 skipped).
     """
     paths = np.asarray(paths, dtype=float)
     k, t = paths.shape[:2]
     order = np.arange(k) if order is None else np.asarray(order)
     coarse = np.unique(np.r_[np.arange(0, t, max(1, stride)), t - 1])
-    hit = scene.collides(paths[:, coarse].reshape(-1, 6)).reshape(k, len(coarse))
-    colliding = hit.sum(axis=1)
-    checks = hit.size
+    if coarse_done:
+        colliding, checks = np.zeros(k, dtype=int), 0
+    else:
+        hit = scene.collides(paths[:, coarse].reshape(-1, 6)).reshape(k, len(coarse))
+        colliding, checks = hit.sum(axis=1), hit.size
     fine = np.setdiff1d(np.arange(t), coarse)
     dense = 0
     for c in map(int, order):
