@@ -170,12 +170,14 @@ def solve_query(
         plan = latent_planner.plan(start, goal, None if objective == "none" else objective)
         k = plan.candidates
         stages = ["E (start, goal)"]
-        stages.append(
-            f"latent line ({params.steps} waypoints)"
-            if k == 1
-            else f"{k} latent curves ({params.steps} waypoints, one G call), "
-            + (f"curve {plan.candidate} chosen" if plan.candidate else "straight line chosen")
-        )
+        if k == 1:
+            stages.append(f"latent line ({params.steps} waypoints)")
+        else:
+            which = "line" if plan.candidate == 0 else f"curve {plan.candidate}"
+            stages.append(
+                f"{k} latent curves ({params.steps} waypoints, batched through G), "
+                + (f"{which} free" if plan.free_without_cag else f"none free, {which} to repair")
+            )
         if objective != "none":
             stages.append(f"Adam on {objective} ({params.iterations} it.)")
         stages.append("G")
