@@ -5,11 +5,13 @@
     result = planner.plan(start, goal)              # result.path, result.seconds, result.status
 
 Per query (paper §Planning, batched): E once on the stacked start and goal, K candidate latent
-curves (the straight line and K - 1 quadratic Bézier curves, ``latent.candidate_curves``), G
-once on all K x T codes, the candidates checked cheapest first (``repair.check_candidates``:
-coarse waypoints of all, the rest with an early exit, the dense check of those free at every
-waypoint) and the best free one under the query's objective taken (objective None: shortest
-in joint space). CAG runs only when no candidate is free, from the one with the fewest
+curves (the straight line and K - 1 quadratic Bézier curves, ``latent.candidate_curves``); G
+once on the coarse waypoints (every 8th and the last) of all K curves, those postures checked
+in one call; the survivors ranked under the query's objective on their coarse waypoints
+(objective None: shortest in joint space), G on their full curves (4 per call, best first) and
+``repair.check_candidates`` (the remaining waypoints with an early exit, then the dense check)
+until one is free: the best free one. K = 1 is the paper's planner exactly (G on the line's
+T codes, then the check). CAG runs only when no candidate is free, from the one with the fewest
 colliding waypoints seen. With an objective, Adam runs from the chosen candidate, then CAG.
 
 The condition features of E and G (conv branch + FC_obs gates) are computed once in
