@@ -249,7 +249,7 @@ class LatentTimer:
                 "generator_s": sec["generator"],
                 "check_s": sec["check"],
                 "cag_s": sec["cag"],
-                "cag_needed": not r.free_without_cag,
+                "cag_needed": r.status != "free",
                 "candidate": r.candidate,
                 "stretches": r.stretches,
                 "status": r.status,
