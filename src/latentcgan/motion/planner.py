@@ -174,6 +174,9 @@ class Planner:
         if self.model is not None:
             nets = {"encoder": self.model.encoder, "generator": self.model.generator}
             self._gates = {k: condition_gates(net, image) for k, net in nets.items()}
+            device = self._gates["generator"][0].device
+            self._pair = torch.zeros(2, dtype=torch.long, device=device)
+            self._index = {}  # index tensors live on the networks' device
         self.condition_s = time.perf_counter() - t0
 
     def _need_condition(self) -> None:
