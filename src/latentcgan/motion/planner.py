@@ -7,7 +7,7 @@
 Per query (paper §Planning, batched): E once on the stacked start and goal, K candidate latent
 curves (the straight line and K - 1 quadratic Bézier curves, ``latent.candidate_curves``); G
 once on the coarse waypoints (every 8th and the last) of all K curves, those postures checked
-in one call; the survivors ranked under the query's objective on their coarse waypoints
+in two calls (every 32nd of all K, then the rest of those still free); the survivors ranked under the query's objective on their coarse waypoints
 (objective None: shortest in joint space), G on their full curves (4 per call, best first) and
 ``repair.check_candidates`` (the remaining waypoints with an early exit, then the dense check)
 until one is free: the best free one. K = 1 is the paper's planner exactly (G on the line's
@@ -250,8 +250,17 @@ class Planner:
             coarse = np.unique(np.r_[np.arange(0, t, self.stride), t - 1])
             coarse_paths = self.generate(latent[:, coarse])  # (K, C, 6): one G call
             t_gen += time.perf_counter() - t1
-            hit = self.scene.collides(coarse_paths.reshape(-1, 6)).reshape(k, len(coarse))
-            colliding, checks = hit.sum(axis=1), hit.size
+            # every 4th coarse waypoint of all K first; the rest only for those free there
+            first_pass = np.zeros(len(coarse), dtype=bool)
+            first_pass[::4] = True
+            first_pass[-1] = True
+            hit = self.scene.collides(coarse_paths[:, first_pass].reshape(-1, 6))
+            colliding, checks = hit.reshape(k, -1).sum(axis=1), hit.size
+            alive = np.flatnonzero(colliding == 0)
+            if len(alive):
+                hit = self.scene.collides(coarse_paths[alive][:, ~first_pass].reshape(-1, 6))
+                colliding[alive] = hit.reshape(len(alive), -1).sum(axis=1)
+                checks += hit.size
             order = candidate_order(coarse_paths, objective)
             survivors = [int(c) for c in order if colliding[c] == 0]
             chosen, path, ends = None, None, coarse_paths[0, [0, -1]]
