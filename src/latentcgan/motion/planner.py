@@ -7,10 +7,11 @@
 Per query (paper §Planning, batched): E once on the stacked start and goal, K candidate latent
 curves (the straight line and K - 1 quadratic Bézier curves, ``latent.candidate_curves``); G
 once on the coarse waypoints (every 8th and the last) of all K curves, those postures checked
-in two calls (every 32nd of all K, then the rest of those still free); the survivors ranked under the query's objective on their coarse waypoints
-(objective None: shortest in joint space), G on their full curves (4 per call, best first) and
-``repair.check_candidates`` (the remaining waypoints with an early exit, then the dense check)
-until one is free: the best free one. K = 1 is the paper's planner exactly (G on the line's
+in two calls (every 32nd of all K, then the rest of those still free); the survivors ranked
+under the query's objective on their coarse waypoints (objective None: shortest in joint
+space), G on their full curves (4 per call, best first) and ``repair.check_candidates`` (the
+remaining waypoints with an early exit, then the dense check) until one is free: the best
+free one. K = 1 is the paper's planner exactly (G on the line's
 T codes, then the check). CAG runs only when no candidate is free, from the one with the fewest
 colliding waypoints seen. With an objective, Adam runs from the chosen candidate, then CAG.
 
