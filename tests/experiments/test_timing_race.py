@@ -57,14 +57,14 @@ def race(scene):
 
 def test_every_method_runs_on_every_query_in_order(race):
     trials, features, _, _ = race
-    runs = ["ours_wo_cag_k1", "ours_wo_cag", "ours", "joint_curves", "rrtconnect", "rrt"]
+    runs = ["ours_wo_cag_k1", "ours_wo_cag", "ours_k1", "ours", "joint_curves", "rrtconnect", "rrt"]
     assert set(runs) | {"ours_only_cag"} == set(METHODS)
     assert [t.method for t in trials] == runs * 2  # interleaved per query and trial
     assert len(features) == 1  # condition features once per condition
     k1 = [t for t in trials if t.method == "ours_wo_cag_k1"]
     assert all(t.detail["candidates"] == 1 and t.detail["candidate"] == 0 for t in k1)
     for t in trials:
-        if t.method == "ours":  # CAG's success is a densely free path, exact ends
+        if t.method in ("ours", "ours_k1"):  # CAG's success is a densely free path, exact ends
             assert t.success and t.path is not None
             assert np.array_equal(t.path[0], STARTS[t.query])
 
@@ -78,7 +78,9 @@ def test_summary_and_table_have_k_rows_ratios_and_cag_against_rrtconnect(race):
         condition_features_ms=condition_feature_stats(features),
     )
     assert met["overall"]["ours"]["success_rate"] == 100.0
+    assert met["overall"]["ours_k1"]["success_rate"] == 100.0
     assert met["cag_vs_rrtconnect"]["ours_failed_rrtconnect_solved"] == 0
+    assert met["cag_vs_rrtconnect_k1"]["ours_failed_rrtconnect_solved"] == 0
     assert met["pairs"]["left-right"]["ours_over_rrtconnect_median"] > 0
     assert met["overall"]["joint_curves"]["trials"] == 2
     table = table3_markdown(met, p, "test")

@@ -18,6 +18,7 @@ Every method runs on the same test queries, in one process, on the same machine,
   start -> goal directly; shortcut; dense verification) only when no candidate was free, from
   the one with the fewest colliding waypoints. Success: a densely collision-free path from the
   exact start to the exact goal within ``cag_timeout_s``.
+- **Ours, K = 1**: the same with the straight line alone (the paper's "Ours", plus the fallback).
 - **Ours (only CAG)**: "Ours" restricted to the queries where "Ours w/o CAG, K" failed (paper).
 - **Joint-space curves, K** (baseline, w/o CAG): the same K curves with G = E = identity (the
   curves in scaled joint space) and the same check: does the learned space buy anything?
@@ -52,6 +53,7 @@ METHODS = (
     "ours_wo_cag_k1",
     "ours_wo_cag",
     "ours_only_cag",
+    "ours_k1",
     "ours",
     "joint_curves",
     "rrt",
@@ -60,6 +62,7 @@ METHODS = (
 METHOD_LABELS = {
     "ours_wo_cag_k1": "Ours w/o CAG, K = 1",
     "ours_wo_cag": "Ours w/o CAG",
+    "ours_k1": "Ours, K = 1",
     "joint_curves": "Joint-space curves",
     "ours_only_cag": "Ours (only CAG)",
     "ours": "Ours",
@@ -123,7 +126,14 @@ PAPER_TABLE3 = {
 PAPER_OVERALL = {"ours": (27.67, 96.15), "rrtconnect": (126.79, 44.84)}
 #: Our method -> the paper's row it compares with (None: the paper has no such row). The paper's
 #: planner is the straight line, K = 1.
-PAPER_METHOD = {"ours_wo_cag_k1": "ours_wo_cag", "ours_wo_cag": None, "joint_curves": None}
+PAPER_METHOD = {
+    "ours_wo_cag_k1": "ours_wo_cag",
+    "ours_k1": "ours",
+    "ours_wo_cag": None,
+    "ours": None,
+    "ours_only_cag": None,
+    "joint_curves": None,
+}
 
 
 def _label(method: str, p: TimingParams) -> str:
@@ -231,12 +241,17 @@ class LatentTimer:
             },
         )
 
-    def with_cag(self, scene: Scene, start, goal, q: int, trial: int) -> Trial:
+    def with_cag(
+        self, scene: Scene, start, goal, q: int, trial: int, method: str = "ours"
+    ) -> Trial:
         p = self.params
-        r = self.ours.plan(start, goal, seed=p.seed + trial, timeout_s=p.cag_timeout_s)
+        k = 1 if method == "ours_k1" else p.candidates
+        r = self.ours.plan(
+            start, goal, candidates=k, seed=p.seed + trial, timeout_s=p.cag_timeout_s
+        )
         sec = r.seconds
         return Trial(
-            "ours",
+            method,
             q,
             trial,
             r.solved,
@@ -314,6 +329,7 @@ def run_timing(
         for k in range(p.trials):
             trials.append(timer.without_cag(scene, start, goal, q, k, "ours_wo_cag_k1"))
             trials.append(timer.without_cag(scene, start, goal, q, k, "ours_wo_cag"))
+            trials.append(timer.with_cag(scene, start, goal, q, k, "ours_k1"))
             trials.append(timer.with_cag(scene, start, goal, q, k))
             trials.append(timer.without_cag(scene, start, goal, q, k, "joint_curves"))
             trials.append(ompl_trial(scene, "rrtconnect", start, goal, q, k, p))
@@ -401,14 +417,18 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
     }
     # CAG against RRT-Connect on the same query, trial (seed) and cap
     rrtc = {(t.query, t.trial): t.success for t in trials if t.method == "rrtconnect"}
-    out["cag_vs_rrtconnect"] = {
-        "ours_failed_rrtconnect_solved": int(
-            sum(not t.success and rrtc.get((t.query, t.trial), False) for t in ours)
-        ),
-        "ours_solved_rrtconnect_failed": int(
-            sum(t.success and not rrtc.get((t.query, t.trial), True) for t in ours)
-        ),
-    }
+    for key, method in (("cag_vs_rrtconnect", "ours"), ("cag_vs_rrtconnect_k1", "ours_k1")):
+        mine = [t for t in trials if t.method == method]
+        out[key] = {
+            "ours_failed_rrtconnect_solved": int(
+                sum(not t.success and rrtc.get((t.query, t.trial), False) for t in mine)
+            ),
+            "ours_solved_rrtconnect_failed": int(
+                sum(t.success and not rrtc.get((t.query, t.trial), True) for t in mine)
+            ),
+            "direct_fallbacks": int(sum(t.detail["status"].startswith("direct") for t in mine)),
+            "failed": int(sum(not t.success for t in mine)),
+        }
     for planner in ("rrt", "rrtconnect"):
         mine = [t for t in trials if t.method == planner]
         # OMPL reports a run out of time as "Timeout" or, with a partial tree, "Approximate
@@ -570,7 +590,7 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
     lines.append("|---|---|---|---|---|")
     for m in METHODS:
         b = metrics["overall"][m]
-        paper = PAPER_OVERALL.get(m)
+        paper = PAPER_OVERALL.get(PAPER_METHOD.get(m, m))
         ptxt = f"{paper[0]:.2f} ± {paper[1]:.2f} ms" if paper else "–"
         sr = "–" if b["success_rate"] is None else f"{b['success_rate']:.1f}"
         lines.append(
@@ -586,7 +606,7 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         )
 
     feats = metrics.get("condition_features_ms", {})
-    vs = metrics["cag_vs_rrtconnect"]
+    vs, vs1 = metrics["cag_vs_rrtconnect"], metrics["cag_vs_rrtconnect_k1"]
     lines += [
         "",
         "Ours w/o CAG broken down (ms, mean ± sd over all trials): K = 1: "
@@ -613,10 +633,15 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         )
         + ".",
         "",
-        f"CAG against RRT-Connect on the same query, seed and cap: Ours failed where RRT-Connect "
-        f"succeeded in {vs['ours_failed_rrtconnect_solved']} trials, succeeded where it failed in "
-        f"{vs['ours_solved_rrtconnect_failed']}; CAG fell back to a direct start -> goal "
-        f"RRT-Connect in {metrics['cag']['direct_fallbacks']} trials.",
+        "CAG against RRT-Connect on the same query, seed and cap: "
+        + "; ".join(
+            f"{label} failed where RRT-Connect succeeded in "
+            f"{v['ours_failed_rrtconnect_solved']} trials, succeeded where it failed in "
+            f"{v['ours_solved_rrtconnect_failed']}, fell back to a direct start -> goal "
+            f"RRT-Connect in {v['direct_fallbacks']}"
+            for label, v in ((f"Ours, K = {p.candidates}", vs), ("Ours, K = 1", vs1))
+        )
+        + ".",
         "",
         f"CAG needed in {metrics['cag']['needed']} of {metrics['cag']['trials']} trials, failed "
         f"in {metrics['cag']['failed']}"
