@@ -6,14 +6,15 @@
 
 Per query (paper §Planning, batched): E once on the stacked start and goal, K candidate latent
 curves (the straight line and K - 1 quadratic Bézier curves, ``latent.candidate_curves``); G
-once on the coarse waypoints (every 8th and the last) of all K curves, those postures checked
-in two calls (every 32nd of all K, then the rest of those still free); the survivors ranked
-under the query's objective on their coarse waypoints (objective None: shortest in joint
-space), G on their full curves (4 per call, best first) and ``repair.check_candidates`` (the
-remaining waypoints with an early exit, then the dense check) until one is free: the best
-free one. K = 1 is the paper's planner exactly (G on the line's
-T codes, then the check). CAG runs only when no candidate is free, from the one with the fewest
-colliding waypoints seen. With an objective, Adam runs from the chosen candidate, then CAG.
+and the check in two rounds over the coarse waypoints (every 8th and the last): every 32nd
+of all K curves (one G call, one check call), then the other coarse waypoints of those still
+free (one G call, one check call); the survivors ranked under the query's objective on their
+coarse waypoints (objective None: shortest in joint space), G on their full curves (4 per
+call, best first) and ``repair.check_candidates`` (the remaining waypoints with an early exit,
+then the dense check) until one is free: the best free one. K = 1 is the paper's planner
+exactly (G on the line's T codes, then the check). CAG runs only when no candidate is free,
+from the one with the fewest colliding waypoints seen. With an objective, Adam runs from the
+chosen candidate, then CAG.
 
 The condition features of E and G (conv branch + FC_obs gates) are computed once in
 :meth:`Planner.set_condition` and kept, with the scene, for every query at that condition;
@@ -249,22 +250,31 @@ class Planner:
         else:
             t = latent.shape[1]
             coarse = np.unique(np.r_[np.arange(0, t, self.stride), t - 1])
-            coarse_paths = self.generate(latent[:, coarse])  # (K, C, 6): one G call
+            # round 1: every 4th coarse waypoint (and the last) of all K, one G call, one check
+            head = np.zeros(len(coarse), dtype=bool)
+            head[::4] = True
+            head[-1] = True
+            first = self.generate(latent[:, coarse[head]])  # (K, F, 6)
             t_gen += time.perf_counter() - t1
-            # every 4th coarse waypoint of all K first; the rest only for those free there
-            first_pass = np.zeros(len(coarse), dtype=bool)
-            first_pass[::4] = True
-            first_pass[-1] = True
-            hit = self.scene.collides(coarse_paths[:, first_pass].reshape(-1, 6))
+            hit = self.scene.collides(first.reshape(-1, 6))
             colliding, checks = hit.reshape(k, -1).sum(axis=1), hit.size
+            ends = first[0, [0, -1]]
             alive = np.flatnonzero(colliding == 0)
-            if len(alive):
-                hit = self.scene.collides(coarse_paths[alive][:, ~first_pass].reshape(-1, 6))
+            dead = [int(c) for c in candidate_order(first, objective) if colliding[c]]
+            ranked_alive: list[int] = []
+            if len(alive):  # round 2: the other coarse waypoints of those still free
+                tg = time.perf_counter()
+                second = self.generate(latent[alive][:, coarse[~head]])
+                t_gen += time.perf_counter() - tg
+                hit = self.scene.collides(second.reshape(-1, 6))
                 colliding[alive] = hit.reshape(len(alive), -1).sum(axis=1)
                 checks += hit.size
-            order = candidate_order(coarse_paths, objective)
-            survivors = [int(c) for c in order if colliding[c] == 0]
-            chosen, path, ends = None, None, coarse_paths[0, [0, -1]]
+                coarse_paths = np.empty((len(alive), len(coarse), 6))
+                coarse_paths[:, head], coarse_paths[:, ~head] = first[alive], second
+                ranked_alive = [int(alive[i]) for i in candidate_order(coarse_paths, objective)]
+            order = np.array(ranked_alive + dead, dtype=int)
+            survivors = [c for c in ranked_alive if colliding[c] == 0]
+            chosen, path = None, None
             for lo in range(0, len(survivors), self.survivor_batch):
                 batch = survivors[lo : lo + self.survivor_batch]  # best ranked first
                 tg = time.perf_counter()
