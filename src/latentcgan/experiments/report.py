@@ -7,6 +7,8 @@ and the DVCLive curves under ``logs/train/<variant>/plots/metrics``,
 MCAP for the q / q̇ / q̈ figure). A missing input leaves its section saying so rather than failing,
 so the report of a partial run is still readable. The tables themselves come from the stages'
 own formatters (``table1``, ``table2``, ``table3``), so REPORT.md and reports/table*.md agree.
+Wall-clock figures (``metrics/timings/``, Table 3) go to ``reports/timings.md`` only, so that a
+rerun on the same inputs leaves REPORT.md byte-identical.
 """
 
 from __future__ import annotations
@@ -21,14 +23,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from latentcgan.experiments.evaluation import PAPER_TABLE1, VARIANTS  # noqa: E402
-from latentcgan.files import atomic_path, write_text  # noqa: E402
+from latentcgan.experiments.evaluation import (  # noqa: E402
+    PAPER_TABLE1,
+    ordered_variants,
+    variant_label,
+)
+from latentcgan.files import save_png, write_text  # noqa: E402
 
 FIGURES = Path("reports/figures")
 SPLIT_LABELS = {"train": "train", "test": "test", "unused": "held-out"}
-VARIANT_LABELS = {"full": "full", "no_map": "w/o L_map", "no_col": "w/o L_col"}
-#: PNG metadata without the matplotlib version, so figures are byte-stable across patch releases
-PNG_METADATA = {"Software": None}
 
 
 def _load(path: Path) -> dict | None:
@@ -38,12 +41,14 @@ def _load(path: Path) -> dict | None:
         return None
 
 
+def _load_all(folder: Path) -> dict[str, dict]:
+    """``{variant: metrics}`` of every ``<variant>.json`` in ``folder``, in Table 1's order."""
+    found = {p.stem: m for p in folder.glob("*.json") if (m := _load(p)) is not None}
+    return {v: found[v] for v in ordered_variants(found)}
+
+
 def _save(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, metadata=PNG_METADATA)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def _demote(markdown: str) -> str:
@@ -127,7 +132,9 @@ TRAIN_PANELS = (
 
 def training_figure(logs: Path, path: Path) -> Path | None:
     """Loss terms and validation metrics against the step, one row per variant."""
-    variants = [v for v in VARIANTS if (logs / v / "plots" / "metrics").is_dir()]
+    variants = ordered_variants(
+        p.name for p in logs.glob("*") if (p / "plots" / "metrics").is_dir()
+    )
     if not variants:
         return None
     fig, axes = plt.subplots(len(variants), len(TRAIN_PANELS), figsize=(16, 3.2 * len(variants)))
@@ -142,7 +149,7 @@ def training_figure(logs: Path, path: Path) -> Path | None:
                     ax.plot(*series, label=name.split("/", 1)[1], lw=1.2)
             if log_y:
                 ax.set_yscale("symlog", linthresh=1e-2)
-            ax.set_title(f"{VARIANT_LABELS[variant]}: {title}", fontsize=9)
+            ax.set_title(f"{variant_label(variant)}: {title}", fontsize=9)
             ax.set_xlabel("step", fontsize=8)
             ax.tick_params(labelsize=7)
             if ax.lines:
@@ -158,7 +165,7 @@ def success_figure(evaluate: dict[str, dict], path: Path) -> Path | None:
     splits = ["train", "test", "unused"]
     fig, ax = plt.subplots(figsize=(9, 3.8))
     width = 0.13
-    for vi, variant in enumerate([v for v in VARIANTS if v in evaluate]):
+    for vi, variant in enumerate(ordered_variants(evaluate)):
         for si, split in enumerate(splits):
             s = evaluate[variant]["splits"].get(split)
             if not s or not s.get("n"):
@@ -170,7 +177,7 @@ def success_figure(evaluate: dict[str, dict], path: Path) -> Path | None:
             if paper:
                 ax.bar(x + width / 2, paper[0], width, color=f"C{si}", hatch="//", edgecolor="k")
                 ax.bar(x + width / 2, paper[1], width, color=f"C{si}", alpha=0.3, hatch="//")
-    ax.set_xticks(range(len(evaluate)), [VARIANT_LABELS[v] for v in VARIANTS if v in evaluate])
+    ax.set_xticks(range(len(evaluate)), [variant_label(v) for v in ordered_variants(evaluate)])
     ax.set_ylabel("% of queries")
     ax.set_ylim(0, 100)
     handles = [plt.Rectangle((0, 0), 1, 1, color=f"C{i}") for i in range(3)]
@@ -336,17 +343,17 @@ def training_section(train: dict[str, dict], figure: Path | None) -> str:
         "fraction under 5 cm, (c) straight-line success, (d) mean colliding fraction along "
         "the lines.",
         "",
-        "| variant | steps | minutes | (a) G(z,c) colliding | (a) uniform | (b) median cm | "
+        "| variant | steps | (a) G(z,c) colliding | (a) uniform | (b) median cm | "
         "(b) < 5 cm | (c) success | (d) colliding along lines |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for v in VARIANTS:
+    for v in ordered_variants(train):
         m = train.get(v)
         if not m:
             continue
         q = m.get("quality_test") or m.get("validation") or {}
         out.append(
-            f"| {VARIANT_LABELS[v]} | {m.get('steps', '–')} | {m.get('seconds', 0) / 60:.1f} | "
+            f"| {variant_label(v)} | {m.get('steps', '–')} | "
             f"{_pct(q.get('a/generated_any'))} | {_pct(q.get('a/uniform_any'))} | "
             f"{q.get('b/median_cm', float('nan')):.1f} | {_pct(q.get('b/under_5cm'))} | "
             f"{_pct(q.get('c/success'))} | {_pct(q.get('d/line_colliding_fraction'))} |"
@@ -367,8 +374,8 @@ def build_report(root: Path = Path(".")) -> str:
     os.chdir(root)
     metrics = Path("metrics")
     collect = _load(metrics / "collect.json")
-    train = {v: m for v in VARIANTS if (m := _load(metrics / "train" / f"{v}.json"))}
-    evaluate = {v: m for v in VARIANTS if (m := _load(metrics / "evaluate" / f"{v}.json"))}
+    train = _load_all(metrics / "train")
+    evaluate = _load_all(metrics / "evaluate")
     optimize = _load(metrics / "optimize.json")
     timing = _load(metrics / "timing.json")
     export = _load(metrics / "export.json")
@@ -407,31 +414,24 @@ def build_report(root: Path = Path(".")) -> str:
         from latentcgan.config import OptimizeParams
         from latentcgan.experiments.optimization import table2_markdown
 
-        out += [
-            _demote(
-                table2_markdown(optimize, _params("optimize", OptimizeParams), optimize["machine"])
-            )
-        ]
+        out += [_demote(table2_markdown(optimize, _params("optimize", OptimizeParams)))]
         if figs["table2"]:
             out += ["", f"![Table 2 as bars](figures/{figs['table2'].name})", ""]
     else:
         out += ["## Table 2", "", "(metrics/optimize.json missing.)", ""]
 
-    if timing:
-        from latentcgan.config import TimingParams
-        from latentcgan.experiments.timing_race import table3_markdown
-
-        out += [
-            _demote(table3_markdown(timing, _params("timing", TimingParams), timing["machine"]))
-        ]
-        if figs["table3"]:
-            out += ["", f"![Table 3 times](figures/{figs['table3'].name})"]
-        if Path(FIGURES / "timing_growth.png").is_file():
-            out += ["", "![cost growth](figures/timing_growth.png)", ""]
-    else:
-        out += ["## Table 3", "", "(metrics/timing.json missing.)", ""]
-
-    out += ["## Timed trajectories (`export`)", ""]
+    out += [
+        "## Table 3 (timing race)",
+        "",
+        "Table 3 is wall clock through and through: it is in [timings.md](timings.md) with every "
+        "other wall-clock and throughput figure of the run, so that rerunning the pipeline on the "
+        "same inputs changes only that file, `reports/table3.md`, `metrics/timing.json` and "
+        "`metrics/timings/`."
+        + ("" if timing else " (metrics/timing.json missing: the timing stage has not run.)"),
+        "",
+        "## Timed trajectories (`export`)",
+        "",
+    ]
     if export:
         out += ["| quantity | value |", "|---|---|"]
         out += [f"| {k.split('/', 1)[-1]} | {v} |" for k, v in sorted(export.items())]
@@ -442,6 +442,62 @@ def build_report(root: Path = Path(".")) -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
-def write_report(path: Path = Path("reports/REPORT.md")) -> None:
-    """Build the report and write it atomically."""
-    write_text(path, build_report())
+def timings_report(timing: dict | None, figures: dict) -> str:
+    """``reports/timings.md``: every wall-clock and throughput figure of the last run (stage
+    times, training steps/s, collision checks/s, optimisation and export times, Table 3)."""
+    t = Path("metrics/timings")
+    collect = _load(t / "collect.json") or {}
+    train = _load_all(t / "train")
+    evaluate = _load_all(t / "evaluate")
+    optimize = _load(t / "optimize.json") or {}
+    export = _load(t / "export.json") or {}
+    machine = (timing or {}).get("machine") or optimize.get("machine") or "not recorded"
+    out = [
+        "# latentcgan: wall-clock figures of the last run",
+        "",
+        "Generated by the `report` stage from `metrics/timings/` and `metrics/timing.json`. "
+        "These figures change from run to run and machine to machine; everything else in "
+        f"`reports/` does not. Machine: {machine}.",
+        "",
+        "| stage | quantity | value |",
+        "|---|---|---|",
+    ]
+    if "checks_per_second" in collect:
+        out.append(f"| collect | collision checks / s | {collect['checks_per_second']:,.0f} |")
+    for v, m in train.items():
+        out.append(f"| train@{v} | minutes | {m.get('seconds', 0) / 60:.1f} |")
+        if m.get("steps_per_second"):
+            out.append(f"| train@{v} | steps / s | {m['steps_per_second']:.2f} |")
+    for v, m in evaluate.items():
+        total = (m.get("seconds") or {}).get("total")
+        if total is not None:
+            out.append(f"| evaluate@{v} | seconds | {total} |")
+    for name, row in sorted((optimize.get("rows") or {}).items()):
+        if row.get("seconds") is not None:
+            out.append(f"| optimize ({name}) | seconds, all paths | {row['seconds']:.1f} |")
+    for key, value in sorted(export.items()):
+        out.append(f"| export | {key.split('/', 1)[-1]} | {value:.1f} |")
+    out.append("")
+    if timing:
+        from latentcgan.config import TimingParams
+        from latentcgan.experiments.timing_race import table3_markdown
+
+        out += [_demote(table3_markdown(timing, _params("timing", TimingParams), machine))]
+        if figures.get("table3"):
+            out += ["", f"![Table 3 times](figures/{figures['table3'].name})"]
+        if Path(FIGURES / "timing_growth.png").is_file():
+            out += ["", "![cost growth](figures/timing_growth.png)", ""]
+    else:
+        out += ["## Table 3", "", "(metrics/timing.json missing.)", ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def write_report(
+    path: Path = Path("reports/REPORT.md"), timings_path: Path = Path("reports/timings.md")
+) -> None:
+    """Build REPORT.md (deterministic) and timings.md (wall clock); write both atomically."""
+    text = build_report()
+    timing = _load(Path("metrics/timing.json"))
+    figures = {"table3": FIGURES / "table3_times.png" if timing else None}
+    write_text(path, text)
+    write_text(timings_path, timings_report(timing, figures))

@@ -45,7 +45,7 @@ from latentcgan.config import PlanParams, TimingParams
 from latentcgan.hardware import resolve_device
 from latentcgan.motion.planner import Planner
 from latentcgan.planning.repair import plan_ompl, warm_up_ompl
-from latentcgan.recording.episodes import EpisodeLogger, RecordType
+from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType
 from latentcgan.world.queries import Queries
 from latentcgan.world.scene import Condition, Scene
 
@@ -491,7 +491,7 @@ def plot_growth(path, rows: list[dict], machine: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from latentcgan.files import atomic_path
+    from latentcgan.files import save_png
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     slopes = growth_slopes(rows)
@@ -510,9 +510,7 @@ def plot_growth(path, rows: list[dict], machine: str) -> None:
     ax.legend(fontsize=8)
     fig.text(0.01, 0.01, machine, fontsize=6)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
+    save_png(fig, path)
 
 
 def _cell_time(b: dict) -> str:
@@ -674,7 +672,6 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-_PATH = {"type": "array", "items": {"type": "array", "items": {"type": "number"}}}
 EPISODE_TYPES = (
     RecordType(
         "/timing/trial",
@@ -693,7 +690,7 @@ EPISODE_TYPES = (
                 "time_ms": {"type": "number"},
                 "checks": {"type": "integer"},
                 "length_m": {"type": ["number", "null"]},
-                "joint_path": {**_PATH, "description": "radians; empty when none"},
+                "joint_path": {**PATH, "description": "radians; empty when none"},
                 "detail": {"type": "object"},
             },
         },
