@@ -172,6 +172,14 @@ def _add_plan(sub) -> None:
         help="candidate latent curves per query (default: plan.candidates' default, 16; "
         "1 = the straight line alone; latent planner)",
     )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        metavar="N",
+        help="torch intra-op threads (default 1: the networks are small, and more threads "
+        "only wait for each other, ~30x slower on a loaded 2-core machine)",
+    )
     p.set_defaults(func=_cmd_plan)
 
 
@@ -208,6 +216,8 @@ def _cmd_plan(args) -> int:
         args.candidates = PlanParams().candidates
     if args.candidates < 1:
         raise InputError(f"--candidates {args.candidates}: expected >= 1")
+    if args.threads < 1:
+        raise InputError(f"--threads {args.threads}: expected >= 1")
     out = _output_path(args.out, ".mcap", "--out")
     rrd = _output_path(args.rrd, ".rrd", "--rrd") if args.rrd else None
     model = None
@@ -227,8 +237,11 @@ def _cmd_plan(args) -> int:
     traj_params = TrajectoryParams()
     planner, cold = None, None
     if model is not None:  # load and warm once, before the clock (first torch calls are slow)
+        import torch
+
         from latentcgan.motion.planner import Planner
 
+        torch.set_num_threads(args.threads)
         planner = Planner(model, params, scene)
         planner.set_condition(depth=depth)
         cold = planner.propose(start, goal).seconds

@@ -123,6 +123,7 @@ BAD = {
     "corrupt model": (["--planner", "latent", "--model", "CORRUPT"], "not a readable"),
     "wrong output suffix": (["--out", "OUT.txt"], ".mcap"),
     "no candidates": (["--candidates", "0"], "candidates"),
+    "no threads": (["--threads", "0"], "threads"),
 }
 
 
