@@ -136,6 +136,7 @@ class Planner:
         self._index: dict[int, torch.Tensor] = {}
         self._controls: dict[int, np.ndarray] = {}
         self._pair = torch.zeros(2, dtype=torch.long)
+        self._nets: dict[str, torch.nn.Module] = {}  # E and G with their weights frozen
 
     @classmethod
     def load(cls, path: str | Path, params: PlanParams | None = None) -> Planner:
@@ -176,6 +177,7 @@ class Planner:
         if self.model is not None:
             nets = {"encoder": self.model.encoder, "generator": self.model.generator}
             self._gates = {k: condition_gates(net, image) for k, net in nets.items()}
+            self._nets = {k: _frozen(net, self._nets.get(k)) for k, net in nets.items()}
             device = self._gates["generator"][0].device
             self._pair = torch.zeros(2, dtype=torch.long, device=device)
             self._index = {}  # index tensors live on the networks' device
@@ -204,7 +206,7 @@ class Planner:
             return x.clamp(0.0, 1.0)
         gates = self._gates["encoder"]
         with torch.no_grad():
-            z = self.model.encoder.forward_features(x.to(gates[0].device), gates, self._pair)
+            z = self._nets["encoder"].forward_features(x.to(gates[0].device), gates, self._pair)
         return z.clamp(0.0, 1.0).cpu()
 
     def generate(self, latent: torch.Tensor) -> np.ndarray:
@@ -215,7 +217,7 @@ class Planner:
         k = len(latent)
         with torch.no_grad():
             theta = generate_paths(
-                self.model.generator, latent.to(gates[0].device), gates, self._index_of(k)
+                self._nets["generator"], latent.to(gates[0].device), gates, self._index_of(k)
             )
         return joint_array(theta)
 
@@ -390,6 +392,33 @@ class Planner:
             seconds=seconds,
             cost=cost,
         )
+
+
+def _frozen(net: torch.nn.Module, previous: torch.nn.Module | None) -> torch.nn.Module:
+    """An eval copy of ``net`` whose spectral-normalised weights are plain tensors: the
+    parametrisation (W / sigma, recomputed at every call) is evaluated once here, not per query.
+    The same outputs; ``previous`` is reused while it was made from this ``net``'s weights."""
+    import dataclasses
+
+    from torch.nn.utils import parametrize
+
+    version = tuple(int(t._version) for t in net.state_dict().values())
+    if previous is not None and getattr(previous, "_source", None) == (id(net), version):
+        return previous
+    params = getattr(net, "params", None)
+    if params is None or not getattr(params, "spectral_norm", False):
+        return net
+    plain = type(net)(dataclasses.replace(params, spectral_norm=False))
+    state = {k: v for k, v in net.state_dict().items() if ".parametrizations." not in k}
+    with torch.no_grad():
+        for name, module in net.named_modules():
+            if parametrize.is_parametrized(module, "weight"):
+                state[f"{name}.weight"] = module.weight.detach().clone()
+    plain.load_state_dict(state)
+    device = next(net.parameters()).device
+    plain = plain.to(device).eval().requires_grad_(False)
+    plain._source = (id(net), version)
+    return plain
 
 
 def _join_ends(start: np.ndarray, path: np.ndarray, goal: np.ndarray) -> np.ndarray:
