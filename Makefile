@@ -7,7 +7,11 @@ PROFILE ?=
 export DVC_NO_ANALYTICS := 1
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: repro test lint bench install experiment experiments-report
+.PHONY: repro test lint bench install experiment experiments-report system-packages screenshots plots train-ddp
+
+# Debian packages the product needs: Mesa's EGL and software rasteriser, for MuJoCo's off-screen
+# render of the scene figure (src/latentcgan/world/render.py). Installed when missing and root.
+APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
 
 $(BIN)/.installed: pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -16,12 +20,34 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 
-install: $(BIN)/.installed
+# $(call apt_ensure,PACKAGES,WHAT): install the Debian packages that are missing (as root), or
+# say which to install
+apt_ensure = @command -v dpkg >/dev/null || exit 0; \
+	missing=$$(for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	[ -z "$$missing" ] && exit 0; \
+	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq $$missing; \
+	else echo "note: run 'sudo apt-get install $$missing' for $(2)"; fi
+
+system-packages:
+	$(call apt_ensure,$(APT_PACKAGES),off-screen scene renders)
+
+install: system-packages $(BIN)/.installed
 
 ## make repro [PROFILE=tiny|paper]: run every DVC stage (default: the CPU profile in params.yaml)
 repro: install
 	@if [ -n "$(PROFILE)" ]; then $(BIN)/python -m latentcgan.config apply profiles/$(PROFILE).yaml; fi
 	$(BIN)/dvc repro
+
+## make train-ddp NPROC=2 VARIANT=full [TORCHRUN='--nnodes 2 --nproc_per_node 8 --rdzv_backend c10d
+## --rdzv_endpoint HOST:29400 --rdzv_id JOB']: the train@VARIANT stage as data-parallel training
+## under torchrun (gloo on CPU, NCCL with train.device cuda/auto), then recorded in dvc.lock
+NPROC ?= 2
+VARIANT ?= full
+TORCHRUN ?= --standalone --nproc_per_node $(NPROC)
+train-ddp: install
+	$(BIN)/dvc repro conditions collect
+	PYTHONPATH=src $(BIN)/torchrun $(TORCHRUN) pipeline/train.py $(VARIANT)
+	$(BIN)/dvc commit -f train@$(VARIANT)
 
 ## make test: the test suite (tiny sizes, CPU)
 test: install
@@ -43,3 +69,17 @@ experiment: install
 
 experiments-report: install
 	$(BIN)/python -m latentcgan.experiments.sweeps
+
+## make screenshots: the Rerun viewer, headless, on an exported trajectory, an evaluated episode
+## and an exported MCAP (logs/rerun/, exports/ of `make repro`) ->
+## reports/figures/rerun_{export,episode,mcap}.png (commit them by hand). The viewer renders with
+## wgpu on Vulkan: Mesa's software rasteriser (lavapipe) where there is no GPU.
+SCREENSHOT_APT_PACKAGES := mesa-vulkan-drivers libvulkan1
+screenshots: install
+	$(call apt_ensure,$(SCREENSHOT_APT_PACKAGES),the headless Rerun viewer)
+	$(BIN)/python -m latentcgan.recording.viewer_screenshots
+
+## make plots: the DVC plots (training curves, optimisation convergence, cost growth) as one
+## self-contained page, dvc_plots/index.html, with Vega inlined from vl-convert-python: no network
+plots: install
+	$(BIN)/python -m latentcgan.experiments.offline_plots

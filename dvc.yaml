@@ -29,13 +29,14 @@ stages:
       - metrics/timings/collect.json:
           cache: false
   train:
-    foreach: [full, no_map, no_col]
+    foreach: [full, no_map, no_col, full_pathdistill]
     do:
       cmd: PYTHONPATH=src python pipeline/train.py ${item}
       deps:
         - pipeline/train.py
         - src/latentcgan/learning/train.py
         - src/latentcgan/learning/hard_negatives.py
+        - src/latentcgan/learning/distributed.py
         - src/latentcgan/hardware.py
         - src/latentcgan/learning/models.py
         - src/latentcgan/learning/losses.py
@@ -50,6 +51,7 @@ stages:
       params:
         - model
         - train
+        - variants
       outs:
         # committed to git (cache: false, < 1 MB each), so a fresh clone can plan at once
         - models/${item}/model.pt:
@@ -97,7 +99,7 @@ stages:
       - metrics/path_targets.json:
           cache: false
   evaluate:
-    foreach: [full, no_map, no_col]
+    foreach: [full, no_map, no_col, full_pathdistill]
     do:
       cmd: PYTHONPATH=src python pipeline/evaluate.py ${item}
       deps:
@@ -119,8 +121,9 @@ stages:
       outs:
         - logs/episodes/evaluate_${item}.mcap:
             cache: false
-        - logs/rerun/evaluate_${item}:
-            cache: false
+        # also writes logs/rerun/evaluate_${item}/*.rrd, deliberately not an output: rerun-sdk
+        # 0.41 puts clock-based ids in every .rrd, so their hashes would change dvc.lock on
+        # every rerun (`dvc repro -f evaluate` rewrites them)
       metrics:
         - metrics/evaluate/${item}.json:
             cache: false
@@ -172,6 +175,7 @@ stages:
           cache: false
           x: iteration
           y: relative_cost
+          template: lines_by_objective  # .dvc/plots/: a line per objective, log y
   timing:
     # Wall-clock timings: metrics/timing.json records the machine; rerun with
     # `dvc repro -f timing` (or --no-run-cache) to measure afresh instead of restoring.
@@ -208,6 +212,7 @@ stages:
           cache: false
           x: difficulty_checks
           y: time_ms
+          template: points_by_method  # .dvc/plots/: a colour per method, log y
   export:
     # Sample trajectories (src/latentcgan/experiments/sample_exports.py): every test query of the first
     # export.conditions test conditions, straight latent line and optimised, CAG, TOPP-RA.
@@ -235,8 +240,7 @@ stages:
       - export
     outs:
       - exports
-      - logs/rerun/export:
-          cache: false
+      # also writes logs/rerun/export/*.rrd (not an output: see evaluate)
     metrics:
       - metrics/export.json:
           cache: false
@@ -247,6 +251,8 @@ stages:
     deps:
       - pipeline/report.py
       - src/latentcgan/experiments/report.py
+      - src/latentcgan/world/render.py
+      - src/latentcgan/world/scene.py
       - src/latentcgan/experiments/evaluation.py
       - src/latentcgan/experiments/optimization.py
       - src/latentcgan/experiments/timing_race.py
@@ -280,6 +286,36 @@ stages:
       - reports/figures/trajectory.png:
           cache: false
 plots:
+  # the validation curves of the three variants overlaid, one plot per quality metric
+  - variants_generated_colliding:
+      title: "(a) G(z, c) colliding, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/a/generated_any.tsv: generated_any
+        logs/train/no_map/plots/metrics/eval/a/generated_any.tsv: generated_any
+        logs/train/no_col/plots/metrics/eval/a/generated_any.tsv: generated_any
+  - variants_flange_error:
+      title: "(b) flange reconstruction, median cm, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/b/median_cm.tsv: median_cm
+        logs/train/no_map/plots/metrics/eval/b/median_cm.tsv: median_cm
+        logs/train/no_col/plots/metrics/eval/b/median_cm.tsv: median_cm
+  - variants_line_success:
+      title: "(c) straight-line success, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/c/success.tsv: success
+        logs/train/no_map/plots/metrics/eval/c/success.tsv: success
+        logs/train/no_col/plots/metrics/eval/c/success.tsv: success
+  - variants_line_colliding:
+      title: "(d) colliding fraction along the lines, per variant"
+      x: step
+      y:
+        logs/train/full/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+        logs/train/no_map/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+        logs/train/no_col/plots/metrics/eval/d/line_colliding_fraction.tsv: line_colliding_fraction
+  # every DVCLive curve of each variant, one plot per file
   - logs/train/full/plots/metrics:
       x: step
   - logs/train/no_map/plots/metrics:

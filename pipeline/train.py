@@ -1,9 +1,14 @@
-"""DVC stage `train@<variant>`: models/<variant>/model.pt, logs/train/<variant>/, metrics/train/."""
+"""DVC stage `train@<variant>`: models/<variant>/model.pt, logs/train/<variant>/, metrics/train/.
+
+One process, or data-parallel under `torchrun --nproc_per_node N pipeline/train.py <variant>`
+(learning/distributed.py); only rank 0 writes.
+"""
 
 import sys
 
 from latentcgan.config import ModelParams, TrainParams, load_section, load_variants
 from latentcgan.files import load_npz, write_metrics
+from latentcgan.learning.distributed import is_main_process
 from latentcgan.learning.train import train
 from latentcgan.world.dataset import load_dataset
 
@@ -21,4 +26,5 @@ if __name__ == "__main__":
         path_targets=load_npz("data/path_targets.npz"),
         extensions=load_variants(),
     )
-    write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])
+    if is_main_process():
+        write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -124,6 +125,13 @@ def _output_path(text: str, suffix: str, what: str) -> Path:
         raise InputError(f"{what} {text!r}: expected a file name ending in {suffix}")
     if path.is_dir():
         raise InputError(f"{what} {text!r}: is a directory, expected a file name")
+    folder = path.absolute().parent
+    while not folder.exists():  # the first existing ancestor must be a writable folder
+        folder = folder.parent
+    if not folder.is_dir():
+        raise InputError(f"{what} {text!r}: cannot write there, {str(folder)!r} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {text!r}: cannot write there, {str(folder)!r} is not writable")
     return path
 
 
@@ -180,10 +188,18 @@ def _add_plan(sub) -> None:
         help="torch intra-op threads (default 1: the networks are small, and more threads "
         "only wait for each other, ~30x slower on a loaded 2-core machine)",
     )
+    p.add_argument(
+        "--clearance",
+        type=float,
+        default=None,
+        metavar="M",
+        help="margin (m) every sample keeps to shelf, floor and pedestal (default 0.01)",
+    )
     p.set_defaults(func=_cmd_plan)
 
 
 def _cmd_plan(args) -> int:
+    import dataclasses
     import hashlib
 
     from latentcgan.config import PlanParams, TrajectoryParams
@@ -218,6 +234,11 @@ def _cmd_plan(args) -> int:
         raise InputError(f"--candidates {args.candidates}: expected >= 1")
     if args.threads < 1:
         raise InputError(f"--threads {args.threads}: expected >= 1")
+    traj_params = TrajectoryParams()
+    if args.clearance is not None:
+        if not (np.isfinite(args.clearance) and 0 <= args.clearance < 0.15):
+            raise InputError(f"--clearance {args.clearance}: expected a distance in [0, 0.15) m")
+        traj_params = dataclasses.replace(traj_params, clearance=float(args.clearance))
     out = _output_path(args.out, ".mcap", "--out")
     rrd = _output_path(args.rrd, ".rrd", "--rrd") if args.rrd else None
     model = None
@@ -226,7 +247,7 @@ def _cmd_plan(args) -> int:
 
         model = load_model(_model_file(args.model))
     scene = Scene(condition)
-    start, goal = check_query(scene, start, goal)
+    start, goal = check_query(scene, start, goal, traj_params.clearance)
     depth = scene.depth_image()
     params = PlanParams(
         timeout_s=float(args.timeout),
@@ -234,7 +255,6 @@ def _cmd_plan(args) -> int:
         iterations=args.iterations,
         candidates=args.candidates,
     )
-    traj_params = TrajectoryParams()
     planner, cold = None, None
     if model is not None:  # load and warm once, before the clock (first torch calls are slow)
         import torch
@@ -343,8 +363,15 @@ def _cmd_show(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the CLI's one-line errors: ``error: ...`` on stderr, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {self.prog}: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="latentcgan",
         description=(
             "Collision-free UR5e planning in the latent space of a conditional GAN, "

@@ -367,8 +367,21 @@ class TrajectoryParams:
     """Relative tolerance on the sampled speed/acceleration limits (|q'| <= limit x (1 + tol))."""
     knot_step: float = 0.05
     """Largest joint step (rad) between spline knots; halved when the spline leaves the path."""
-    max_refinements: int = 6
+    max_refinements: int = 8
     """Re-timings / knot halvings before a path counts as impossible to time."""
+    clearance: float = 0.01
+    """Clearance margin (m): every sample keeps at least this distance to the shelf, the floor
+    and the pedestal (MuJoCo's exact distances); the planners plan under the same margin, and
+    start/goal postures closer than it are refused (calibration and tracking error of a real
+    UR5e)."""
+    smoothing: float = 2.0
+    """Gaussian smoothing of the knots before TOPP-RA, standard deviation in knots (0: off); kept
+    only where the smoothed polyline keeps the clearance (else half of it, else none). Removes
+    the generator's wiggles that made the time-optimal accelerations switch sign many times a
+    second."""
+    parametrizer: str = "spline"
+    """toppra parametrizer of the timed path: ``spline`` (C2 in time, bounded jerk) or
+    ``const_accel`` (piecewise-constant path acceleration: bang-bang joint accelerations)."""
 
     def validate(self) -> None:
         for key in ("velocity_limit", "acceleration_limit", "sample_rate_hz", "collision_step"):
@@ -378,6 +391,19 @@ class TrajectoryParams:
             raise InputError("params keys trajectory.limit_tolerance in [0, 0.1), knot_step > 0")
         if self.max_refinements < 0:
             raise InputError("params key trajectory.max_refinements: expected >= 0")
+        if self.parametrizer not in ("spline", "const_accel"):
+            raise InputError(
+                f"params key trajectory.parametrizer={self.parametrizer!r}: "
+                "expected spline or const_accel"
+            )
+        if not 0.0 <= self.smoothing <= 50.0:
+            raise InputError(
+                f"params key trajectory.smoothing={self.smoothing!r}: expected [0, 50]"
+            )
+        if not 0.0 <= self.clearance < 0.15:
+            raise InputError(
+                f"params key trajectory.clearance={self.clearance!r}: expected [0, 0.15) m"
+            )
 
 
 @dataclass(frozen=True)
@@ -398,7 +424,8 @@ class PlanParams:
     """CAG repairs of a timed curve that collides where the path grazes an obstacle, then
     re-timed (0: such a query fails)."""
     retime_margin: float = 0.005
-    """Clearance (m) to shelf, floor and pedestal that those repairs keep (the check has none)."""
+    """Clearance (m) to shelf, floor and pedestal that those repairs keep on top of
+    ``trajectory.clearance``."""
     candidates: int = 16
     """Candidate latent curves per query (the straight line + K - 1 Bézier curves, one G
     call); the best collision-free one is used, CAG only when none is (1 = the paper)."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -61,40 +62,33 @@ def _pct(x: float | None) -> str:
 
 
 # ------------------------------------------------------------------------------- figures
-def scene_figure(path: Path) -> Path | None:
-    """A rendered view of the scene beside the depth image the networks see (needs EGL)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
+def scene_figure(path: Path, backends: tuple[str, ...] | None = None) -> Path | None:
+    """A rendered view of the scene beside the depth image the networks see.
 
+    The render is off-screen (:mod:`latentcgan.world.render`: EGL, else OSMesa); where neither
+    works the left panel says so, with the reason, instead of staying blank."""
+    from latentcgan.world.render import BACKENDS, SHOW_POSTURE, render_scene
     from latentcgan.world.scene import Condition, Scene
 
-    scene = Scene(Condition(0.65, 0.0, 0.55))
-    depth = scene.depth_image()
-    m, d = scene.model, scene.data
-    d.qpos[scene.joint_qpos] = [0.3, -1.2, 1.5, -1.9, -1.57, 0.0]
-    mujoco.mj_forward(m, d)
-    try:
-        m.vis.headlight.ambient[:] = 0.35
-        m.vis.headlight.diffuse[:] = 0.5
-        cam = mujoco.MjvCamera()
-        cam.lookat[:] = [0.4, 0.0, 0.55]
-        cam.distance, cam.azimuth, cam.elevation = 2.4, 35.0, -22.0
-        opt = mujoco.MjvOption()
-        opt.geomgroup[:] = [1, 1, 1, 0, 0, 0]
-        with mujoco.Renderer(m, 480, 640) as renderer:
-            renderer.update_scene(d, cam, opt)
-            image = renderer.render()
-    except Exception:  # no OpenGL context on this machine: the depth image alone
-        image = None
-    fig, axes = plt.subplots(1, 2 if image is not None else 1, figsize=(11, 4.2), squeeze=False)
-    axes = axes[0]
-    if image is not None:
-        axes[0].imshow(image)
-        axes[0].set_title("UR5e on its pedestal, shelf at (0.65, 0.00, 0.55) m")
-        axes[0].axis("off")
-    im = axes[-1].imshow(depth, cmap="viridis", vmin=0, vmax=1)
-    axes[-1].set_title("condition c: 60 × 80 depth image (hit x, 0.40–0.90 m → 0–1)")
-    fig.colorbar(im, ax=axes[-1], fraction=0.035)
+    condition = (0.65, 0.0, 0.55)
+    depth = Scene(Condition(*condition)).depth_image()
+    render = render_scene(
+        condition, SHOW_POSTURE, backends=BACKENDS if backends is None else backends
+    )
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.25, 1]})
+    if render.image is not None:
+        axes[0].imshow(render.image)
+        axes[0].set_title(
+            f"UR5e on its pedestal, shelf at {condition} m (MuJoCo, {render.backend})", fontsize=9
+        )
+    else:
+        axes[0].set_title("no MuJoCo render: no off-screen OpenGL (EGL / OSMesa)", color="r")
+        reason = "\n".join(textwrap.fill(line, 70) for line in render.error.splitlines())
+        axes[0].text(0.5, 0.5, reason, ha="center", va="center", fontsize=7)
+    axes[0].axis("off")
+    im = axes[1].imshow(depth, cmap="viridis", vmin=0, vmax=1)
+    axes[1].set_title("condition c: 60 × 80 depth image (hit x, 0.40–0.90 m → 0–1)", fontsize=9)
+    fig.colorbar(im, ax=axes[1], fraction=0.035)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -363,6 +357,48 @@ def training_section(train: dict[str, dict], figure: Path | None) -> str:
     return "\n".join(out + [""])
 
 
+#: Screenshots of the Rerun viewer (``make screenshots``; committed, not written by a stage).
+SCREENSHOTS = (
+    (
+        "rerun_export.png",
+        "an exported trajectory (`logs/rerun/export/`), time cursor half-way: the robot's meshes "
+        "on the way into the shelf, the flange path (yellow), the depth image and the paths; "
+        "q, q̇, q̈ with their limits (grey) on the right",
+    ),
+    (
+        "rerun_episode.png",
+        "an evaluated episode (`logs/rerun/evaluate_full/`) with colliding postures: red markers "
+        "at the flange of every colliding posture, a red label with the collision kinds while the "
+        "posture under the cursor collides, the start (green) and goal (blue) regions; the "
+        "verdict, the joint "
+        "path, the colliding flag and the shelf clearance per waypoint on the right",
+    ),
+    (
+        "rerun_mcap.png",
+        "an exported MCAP file opened in Rerun as it is: the robot built from "
+        "`/robot_description` and `/tf`, the joint states; Rerun does not draw the shelf's "
+        "`foxglove_msgs/SceneUpdate` (Foxglove does)",
+    ),
+)
+
+
+def viewer_section(figures: Path = FIGURES) -> str:
+    """The Rerun viewer's screenshots that exist under ``figures`` (``make screenshots``)."""
+    shots = [(name, text) for name, text in SCREENSHOTS if (figures / name).is_file()]
+    out = ["## The recordings in the Rerun viewer", ""]
+    if not shots:
+        return "\n".join(out + ["(no screenshots: `make screenshots` takes them.)", ""])
+    out += [
+        "Screenshots of the Rerun viewer (rerun-sdk's own viewer, headless, time cursor "
+        "half-way), taken by `make screenshots` from `logs/rerun/` and `exports/` (committed "
+        "by hand: they are not outputs of this stage and may be from an earlier run):",
+        "",
+    ]
+    for name, text in shots:
+        out += [f"- {text}:", "", f"  ![{name}](figures/{name})", ""]
+    return "\n".join(out)
+
+
 def _params(section: str, cls):
     from latentcgan.config import load_section
 
@@ -429,9 +465,9 @@ def build_report(root: Path = Path(".")) -> str:
         "`metrics/timings/`."
         + ("" if timing else " (metrics/timing.json missing: the timing stage has not run.)"),
         "",
-        "## Timed trajectories (`export`)",
-        "",
     ]
+    out += [viewer_section(FIGURES)]
+    out += ["## Timed trajectories (`export`)", ""]
     if export:
         out += ["| quantity | value |", "|---|---|"]
         out += [f"| {k.split('/', 1)[-1]} | {v} |" for k, v in sorted(export.items())]

@@ -9,6 +9,15 @@ are checked on the *samples*:
 - TOPP-RA enforces the limits only at its grid points; between them the spline's curvature
   changes, so a sample may exceed a limit slightly. The limits handed to TOPP-RA are then
   tightened by the measured excess and the timing recomputed.
+- Fallbacks on a collision or range problem: spline -> PCHIP curve -> the curve sampled
+  directly (``const_accel``: the C2 time spline may leave the curve between grid points) ->
+  denser knots.
+- Smoothness: the densified knots are first smoothed (``smooth_knots``, ``params.smoothing``)
+  where the smoothed polyline keeps the clearance, and TOPP-RA's result is parametrised by a C2
+  spline in time (``params.parametrizer``): a generated path's wiggles otherwise made the
+  time-optimal accelerations switch sign many times a second (``smoothness`` measures it).
+- Clearance: every check runs on ``scene.with_clearance(params.clearance)``, so a sample closer
+  than the margin to the shelf, floor or pedestal counts as a collision.
 - The curve leaves the polyline between knots: the spline rings at corners and may leave the
   joint ranges where a generated path touches them; PCHIP stays inside the box spanned by two
   neighbouring knots (no overshoot) but costs ~25 % more time. The sampled trajectory is
@@ -32,6 +41,11 @@ from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene, validate_pos
 
 # toppra logs every solver step at INFO/DEBUG; its failures surface as return values here.
 logging.getLogger("toppra").setLevel(logging.WARNING)
+#: ``trajectory.parametrizer`` -> toppra's parametrizer. ``spline``: a C2 cubic spline in time
+#: through TOPP-RA's grid; ``const_accel`` (piecewise-constant path acceleration, the earlier
+#: default) gives bang-bang joint accelerations, peak jerk ~4,000 rad/s^3. The limits are
+#: re-checked on the samples either way.
+PARAMETRIZERS = {"spline": "ParametrizeSpline", "const_accel": "ParametrizeConstAccel"}
 
 
 class TrajectoryError(RuntimeError):
@@ -61,6 +75,8 @@ class Trajectory:
     sample_rate_hz: float
     refinements: int  # re-timings/densifications needed before the samples passed
     curve: str = "spline"  # "spline" (cubic, C2) or "pchip" (shape-preserving, C1)
+    clearance_margin: float = 0.0  # m to shelf, floor and pedestal that every sample keeps
+    parametrizer: str = "spline"  # key of PARAMETRIZERS
 
     @property
     def duration(self) -> float:
@@ -75,6 +91,36 @@ class Trajectory:
     def peak_acceleration_fraction(self) -> float:
         """max_t,j |q̈_j(t)| / limit_j over the samples."""
         return float(np.max(np.abs(self.acceleration) / self.acceleration_limit))
+
+
+def smoothness(traj: Trajectory, deadband: float = 0.01) -> dict[str, float]:
+    """Jerk and acceleration chatter of a sampled trajectory.
+
+    ``peak_jerk_rad_s3``: max over joints and samples of the finite-difference jerk
+    |q̈(t + dt) - q̈(t)| / dt. ``accel_sign_changes_per_s``: per joint, the number of times the
+    acceleration changes sign (values within ``deadband`` x the acceleration limit of zero are
+    skipped, so rounding noise does not count), divided by the duration; the max over joints and
+    the mean over joints (``..._mean``).
+    """
+    a = traj.acceleration
+    if len(a) < 2:
+        return {
+            "peak_jerk_rad_s3": 0.0,
+            "accel_sign_changes_per_s": 0.0,
+            "accel_sign_changes_per_s_mean": 0.0,
+        }
+    jerk = np.abs(np.diff(a, axis=0)) * traj.sample_rate_hz
+    changes = []
+    for j in range(a.shape[1]):
+        col = a[:, j]
+        s = np.sign(col[np.abs(col) > deadband * traj.acceleration_limit[j]])
+        changes.append(int(np.count_nonzero(s[1:] != s[:-1])))
+    per_s = np.array(changes) / max(traj.duration, 1e-9)
+    return {
+        "peak_jerk_rad_s3": float(jerk.max()),
+        "accel_sign_changes_per_s": float(per_s.max()),
+        "accel_sign_changes_per_s_mean": float(per_s.mean()),
+    }
 
 
 def limits(params: TrajectoryParams) -> tuple[np.ndarray, np.ndarray]:
@@ -105,6 +151,28 @@ def densify(path: np.ndarray, max_step: float) -> np.ndarray:
         t = np.arange(1, n + 1)[:, None] / n
         out.append(a + t * (b - a))
     return np.concatenate(out)
+
+
+def smooth_knots(knots: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing of a knot sequence (K, 6) along its index, ``sigma`` in knots.
+
+    The ends are padded by point reflection (2 q_0 - q_k), so the first and last knots stay
+    exactly where they are and a straight stretch stays straight; the result is clipped to the
+    joint ranges. ``sigma <= 0`` or fewer than 3 knots returns the knots unchanged.
+    """
+    knots = np.asarray(knots, dtype=float)
+    if sigma <= 0 or len(knots) < 3:
+        return knots
+    from scipy.ndimage import gaussian_filter1d
+
+    pad = min(len(knots) - 1, int(np.ceil(4 * sigma)))
+    head = 2 * knots[0] - knots[pad:0:-1]
+    tail = 2 * knots[-1] - knots[-2 : -pad - 2 : -1]
+    padded = np.concatenate([head, knots, tail])
+    out = gaussian_filter1d(padded, sigma, axis=0, mode="nearest", truncate=4.0)[pad:-pad]
+    out = np.clip(out, JOINT_LOWER, JOINT_UPPER)
+    out[0], out[-1] = knots[0], knots[-1]
+    return out
 
 
 class _PchipPath:
@@ -149,25 +217,12 @@ class _PchipPath:
         return self(ss, 2)
 
 
-def _toppra(
-    knots: np.ndarray, vlim: np.ndarray, alim: np.ndarray, rate: float, curve: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Time-optimal timing of the ``curve`` (``spline`` or ``pchip``) through ``knots``, sampled
-    on the 1/rate grid.
-
-    TOPP-RA's duration is stretched to the next multiple of 1/rate (a factor alpha >= 1, which
-    only lowers speeds and accelerations) so that the last sample is exactly the goal.
-    """
+def _curve_and_grid(knots: np.ndarray, curve: str):
+    """The interpolated curve through the knots (by arc length) and TOPP-RA's grid on it."""
     import toppra
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
 
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(knots, axis=0), axis=1))])
     path = toppra.SplineInterpolator(s, knots) if curve == "spline" else _PchipPath(s, knots)
-    cons = [
-        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
-        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
-    ]
     # grid points: toppra's proposal refines where the spline bends; at least 2 per knot
     try:
         gridpoints = toppra.interpolator.propose_gridpoints(
@@ -175,7 +230,43 @@ def _toppra(
         )
     except ValueError:  # no convergence within toppra's 100 passes: a fine uniform grid
         gridpoints = np.linspace(s[0], s[-1], max(100, 8 * len(knots)))
-    instance = algo.TOPPRA(cons, path, gridpoints=gridpoints, parametrizer="ParametrizeConstAccel")
+    return path, gridpoints
+
+
+def _toppra(
+    knots: np.ndarray,
+    vlim: np.ndarray,
+    alim: np.ndarray,
+    rate: float,
+    curve: str,
+    parametrizer: str = "spline",
+    cache: dict | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Time-optimal timing of the ``curve`` (``spline`` or ``pchip``) through ``knots``, sampled
+    on the 1/rate grid.
+
+    TOPP-RA's duration is stretched to the next multiple of 1/rate (a factor alpha >= 1, which
+    only lowers speeds and accelerations) so that the last sample is exactly the goal. ``cache``
+    keeps the curve and its grid between calls with the same knots and curve (re-timings under
+    tightened limits).
+    """
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    key = (curve, knots.shape, knots.tobytes())
+    if cache is not None and cache.get("key") == key:
+        path, gridpoints = cache["path"], cache["gridpoints"]
+    else:
+        path, gridpoints = _curve_and_grid(knots, curve)
+        if cache is not None:
+            cache.update(key=key, path=path, gridpoints=gridpoints)
+    cons = [
+        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
+        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
+    ]
+    instance = algo.TOPPRA(
+        cons, path, gridpoints=gridpoints, parametrizer=PARAMETRIZERS[parametrizer]
+    )
     timed = instance.compute_trajectory(0.0, 0.0)
     if timed is None:
         return None
@@ -190,14 +281,22 @@ def _toppra(
 
 
 def verify(
-    scene: Scene, traj: Trajectory, start: np.ndarray, goal: np.ndarray, params
+    scene: Scene,
+    traj: Trajectory,
+    start: np.ndarray,
+    goal: np.ndarray,
+    params,
+    check_collisions: bool = True,
 ) -> list[str]:
     """Problems of a sampled trajectory (empty when it may be exported).
 
     Checks the samples: speeds and accelerations within the limits times
     ``1 + params.limit_tolerance``, positions within the joint ranges, start and goal exact with
     zero velocity, a uniform time grid, and no collision on the sampled polyline checked every
-    ``params.collision_step`` rad (``Scene.path_first_collision``).
+    ``params.collision_step`` rad (``Scene.path_first_collision``), where a posture closer than
+    ``params.clearance`` to the shelf, floor or pedestal counts as a collision
+    (``Scene.with_clearance``): every sample keeps the margin. ``check_collisions=False``
+    skips that (most expensive) check.
     """
     problems = []
     tol = 1.0 + params.limit_tolerance
@@ -219,19 +318,41 @@ def verify(
         problems.append("first/last sample differ from start/goal")
     if np.abs(traj.velocity[[0, -1]]).max() > 1e-9:
         problems.append("non-zero velocity at start or goal")
-    k = scene.path_first_collision(traj.position, params.collision_step)
+    if not check_collisions:
+        return problems
+    # a collision on the clearance view: closer than the margin to shelf, floor or pedestal
+    margin = getattr(params, "clearance", 0.0)
+    k = scene.with_clearance(margin).path_first_collision(traj.position, params.collision_step)
     if k is not None:
-        problems.append(f"collision near t = {traj.time[k]:.3f} s")
+        within = f" (or within the {margin * 1e3:g} mm clearance margin)" if margin > 0 else ""
+        problems.append(f"collision{within} near t = {traj.time[k]:.3f} s")
     return problems
+
+
+def _smoothed_knots(scene: Scene, path: np.ndarray, knot_step: float, params) -> np.ndarray:
+    """The path densified to ``knot_step`` and smoothed (``smooth_knots``, sigma
+    ``params.smoothing`` knots, then half of it) where the smoothed polyline stays free with the
+    clearance margin; the plain densified path otherwise."""
+    knots = densify(path, knot_step)
+    sigma = getattr(params, "smoothing", 0.0)
+    for s in (sigma, sigma / 2):
+        if s <= 0:
+            break
+        candidate = smooth_knots(knots, s)
+        if scene.path_first_collision(candidate, params.collision_step) is None:
+            return candidate
+    return knots
 
 
 def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) -> Trajectory:
     """TOPP-RA timing of a joint path (T, 6) radians, verified on its 500 Hz samples.
 
-    The path must be collision-free as a polyline (checked densely first). Raises
+    The path must be collision-free as a polyline, keeping ``params.clearance`` (checked
+    densely first). Raises
     :class:`TrajectoryError` when no timing passes :func:`verify` within ``max_refinements``.
     """
     path = deduplicate(validate_postures(path, "path"))
+    scene = scene.with_clearance(params.clearance)
     start, goal = path[0].copy(), path[-1].copy()
     vlim, alim = limits(params)
     rate = params.sample_rate_hz
@@ -240,15 +361,19 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
         raise TrajectoryError(f"the joint path collides between waypoints {k} and {k + 1}")
     if len(path) == 1:  # start == goal: a single sample
         z = np.zeros((1, 6))
-        return Trajectory(np.zeros(1), path, z, z.copy(), path, vlim, alim, rate, 0)
+        return Trajectory(
+            np.zeros(1), path, z, z.copy(), path, vlim, alim, rate, 0, "spline", params.clearance
+        )
 
     knot_step = params.knot_step
-    knots = densify(path, knot_step)
+    knots = _smoothed_knots(scene, path, knot_step, params)
     scale_v, scale_a = 1.0, 1.0
     curve = "spline"
+    parametrizer = params.parametrizer
+    cache: dict = {}
     problems: list[str] = []
     for attempt in range(params.max_refinements + 1):
-        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve)
+        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve, parametrizer, cache)
         if timed is None:
             raise TrajectoryError("TOPP-RA found no feasible timing for the path")
         t, q, qd, qdd = timed
@@ -258,8 +383,24 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
                 raise TrajectoryError("the spline does not end at the path's start/goal")
             q[end] = value
             qd[end] = 0.0
-        traj = Trajectory(t, q, qd, qdd, knots, vlim, alim, rate, attempt, curve)
-        problems = verify(scene, traj, start, goal, params)
+        traj = Trajectory(
+            t,
+            q,
+            qd,
+            qdd,
+            knots,
+            vlim,
+            alim,
+            rate,
+            attempt,
+            curve,
+            params.clearance,
+            parametrizer,
+        )
+        # the collision check (most of the cost) only once the limits and ranges hold
+        problems = verify(scene, traj, start, goal, params, check_collisions=False)
+        if not problems:
+            problems = verify(scene, traj, start, goal, params)
         if not problems:
             return traj
         # tighten the limits by the measured excess (limits hold only at TOPP-RA's grid points)
@@ -274,6 +415,10 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             if curve == "spline":
                 # the C2 spline rings at corners; PCHIP stays between neighbouring knots
                 curve, scale_v, scale_a = "pchip", 1.0, 1.0
+            elif parametrizer != "const_accel":
+                # ParametrizeSpline re-interpolates q(t) between TOPP-RA's grid points and may
+                # leave the curve (and the ranges); const_accel samples the curve itself
+                parametrizer, scale_v, scale_a = "const_accel", 1.0, 1.0
             else:
                 knot_step /= 2.0  # pull the curve onto the (free) polyline
                 knots = densify(path, knot_step)
