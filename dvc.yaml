@@ -155,9 +155,10 @@ stages:
       - src/latentcgan/world/scene.py
       - data/queries.npz
       - data/conditions.npz
-      - models/${optimize.variant}/model.pt
+      - models/${plan.variant}/model.pt
     params:
       - optimize
+      - plan.variant
     outs:
       - reports/table2.md:
           cache: false
@@ -194,9 +195,10 @@ stages:
       - src/latentcgan/world/scene.py
       - data/queries.npz
       - data/conditions.npz
-      - models/${timing.variant}/model.pt
+      - models/${plan.variant}/model.pt
     params:
       - timing
+      - plan.variant
     outs:
       - reports/table3.md:
           cache: false
@@ -233,7 +235,7 @@ stages:
       - src/latentcgan/world/scene.py
       - data/queries.npz
       - data/conditions.npz
-      - models/full/model.pt
+      - models/${plan.variant}/model.pt
     params:
       - trajectory
       - plan

@@ -117,7 +117,6 @@ evaluate:
 # Latent optimisation (config.OptimizeParams). CPU budget ~4 min for 330 test paths x (4 objectives
 # + the D-logit collision run), one batch per run: 30 Adam iterations (paper: 500-2,500, GPU).
 optimize:
-  variant: full
   objectives: [velocity, acceleration, jerk, mix]
   steps: 200
   iterations: 30
@@ -135,7 +134,6 @@ optimize:
 # Timing race (config.TimingParams). CPU budget ~8 min: the first 16 test queries of each of the six
 # start-goal pairs (96 of 330), 3 trials; RRT/RRT-Connect/CAG capped at 5 s (paper: 60 s = paper profile).
 timing:
-  variant: full
   queries_per_pair: null
   trials: 3
   timeout_s: 5.0
@@ -166,6 +164,8 @@ trajectory:
   parametrizer: spline
 # One query end to end (config.PlanParams): `latentcgan plan` defaults and the export stage.
 plan:
+  # the one variant the planning stages (optimize, timing, export) and `latentcgan plan` use
+  variant: full
   steps: 200
   iterations: 500
   timeout_s: 60.0

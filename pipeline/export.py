@@ -9,9 +9,11 @@ from latentcgan.files import write_metrics
 
 if __name__ == "__main__":
     torch.set_num_threads(1)
+    plan = load_section("plan", PlanParams)
     metrics = export_samples(
         load_section("export", ExportParams),
-        load_section("plan", PlanParams),
+        plan,
         load_section("trajectory", TrajectoryParams),
+        model_path=f"models/{plan.variant}/model.pt",
     )
     write_metrics("metrics/export.json", metrics, EXPORT_WALL_CLOCK)

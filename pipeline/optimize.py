@@ -25,7 +25,7 @@ if __name__ == "__main__":
     sets = run_optimize(model, run.scene, test, run.depth, params)
     machine = machine_description(params.threads)
     metrics = summarize(sets, params)
-    metrics.update(machine=machine, variant=params.variant, model_step=model.step)
+    metrics.update(machine=machine, variant=run.variant, model_step=model.step)
     write_metrics("metrics/optimize.json", metrics, OPTIMIZE_WALL_CLOCK)
     write_text("reports/table2.md", table2_markdown(metrics, params))
     write_json("plots/optimize/convergence.json", history_rows(sets))

@@ -30,7 +30,7 @@ if __name__ == "__main__":
         machine=machine,
         device=device,
         growth_slopes=growth_slopes(growth),
-        variant=params.variant,
+        variant=run.variant,
         condition_features_ms=condition_feature_stats(features_s),
     )
     write_json("metrics/timing.json", metrics)

@@ -164,7 +164,11 @@ def _add_plan(sub) -> None:
     )
     p.add_argument("--planner", default="latent", metavar="NAME", help="latent or rrtconnect")
     p.add_argument(
-        "--model", default="models/full", metavar="DIR", help="model folder or .pt (latent)"
+        "--model",
+        default=None,
+        metavar="DIR",
+        help="model folder or .pt (latent; default: models/<plan.variant of ./params.yaml>, "
+        "else models/full)",
     )
     p.add_argument("--out", required=True, metavar="FILE.mcap", help="MCAP file to write")
     p.add_argument("--rrd", metavar="FILE.rrd", help="also write a Rerun recording")
@@ -196,6 +200,16 @@ def _add_plan(sub) -> None:
         help="margin (m) every sample keeps to shelf, floor and pedestal (default 0.01)",
     )
     p.set_defaults(func=_cmd_plan)
+
+
+def _default_model() -> str:
+    """models/<plan.variant> from ./params.yaml (the planning stages' variant), else models/full."""
+    from latentcgan.config import PlanParams, load_section
+
+    try:
+        return f"models/{load_section('plan', PlanParams).variant}"
+    except InputError:
+        return "models/full"
 
 
 def _cmd_plan(args) -> int:
@@ -245,7 +259,7 @@ def _cmd_plan(args) -> int:
     if args.planner == "latent":
         from latentcgan.learning.models import load_model
 
-        model = load_model(_model_file(args.model))
+        model = load_model(_model_file(args.model or _default_model()))
     scene = Scene(condition)
     start, goal = check_query(scene, start, goal, traj_params.clearance)
     depth = scene.depth_image()

@@ -410,6 +410,10 @@ class TrajectoryParams:
 class PlanParams:
     """How one query is answered (``latentcgan plan``, the ``export`` stage); paper values."""
 
+    variant: str = "full"
+    """The one model variant every planning consumer uses (issue 11: the best one): the
+    ``optimize``, ``timing`` and ``export`` stages and ``latentcgan plan``'s default ``--model``
+    (models/<variant>/model.pt)."""
     steps: int = 200
     """Waypoints of the latent path (paper: 200)."""
     iterations: int = 500
@@ -466,8 +470,6 @@ class ExportParams:
 class OptimizeParams:
     """The ``optimize`` stage (paper Table 2): Adam on latent paths of the test queries."""
 
-    variant: str = "full"
-    """Model variant whose G optimises the paths (models/<variant>/model.pt)."""
     objectives: tuple[str, ...] = ("velocity", "acceleration", "jerk", "mix")
     """Objectives optimised, each from the straight latent line (paper: v, a, j, mix)."""
     steps: int = 200
@@ -523,8 +525,6 @@ class OptimizeParams:
 class TimingParams:
     """The ``timing`` stage (paper Table 3): ours vs OMPL RRT / RRT-Connect, side by side."""
 
-    variant: str = "full"
-    """Model variant of "Ours" (models/<variant>/model.pt)."""
     queries_per_pair: int | None = None
     """Test queries per start-goal region pair (the first n in grid order); None = all 330."""
     trials: int = 3
