@@ -14,12 +14,13 @@ from latentcgan.experiments.timing_race import METHODS, PAIRS
 # a tiny untrained model stands in for the train stage's checkpoint (E = identity, G a warp)
 PLANT_MODEL = """
 import torch
-from latentcgan.config import ModelParams
+from latentcgan.config import ModelParams, PlanParams, load_section
 from latentcgan.learning.models import build_model, save_model
 m = build_model(ModelParams(trunk=(16,) * 7, conv_channels=(2,) * 5, obs_width=16, residual=True))
 with torch.no_grad():
     m.encoder.out.weight.zero_(); m.encoder.out.bias.zero_(); m.generator.out.weight.mul_(10.0)
-save_model('models/full/model.pt', m)
+# the planning stages read models/<plan.variant>/model.pt
+save_model(f"models/{load_section('plan', PlanParams).variant}/model.pt", m)
 """
 
 
