@@ -152,3 +152,37 @@ def obstacle_distances(condition, thetas):
         mujoco.mj_kinematics(model, data)
         out[i] = min(mujoco.mj_geomDistance(model, data, r, o, 1.0, fromto) for r, o in pairs)
     return out
+
+
+def tiny_train_params():
+    """(model, train params) of the tiny training tests: BN and spectral norm on, region-rich
+    batches, 25 % of z on latent lines with the classifier penalty; 8 steps."""
+    from latentcgan.config import ModelParams, TrainParams
+
+    model = ModelParams(trunk=(16,) * 7, conv_channels=(2, 2, 2, 2, 2), obs_width=16)
+    params = TrainParams(
+        steps=8,
+        batch_size=32,
+        conditions_per_batch=4,
+        lr=1e-3,
+        validate_every=2,
+        validation_conditions=1,
+        validation_samples=8,
+        checkpoint_every=2,
+        quality_conditions=1,
+        region_fraction=0.5,
+        line_fraction=0.25,
+        lambda_line=1.0,
+    )
+    return model, params
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    """The machine's 2 cores are shared: torch's default of 2 threads thrashes under load."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from conftest import run_in
+from conftest import run_in, tiny_train_params
 
-from latentcgan.config import CollectParams, ModelParams, TrainParams, to_dict
+from latentcgan.config import CollectParams, to_dict
 from latentcgan.errors import InputError
 from latentcgan.learning import distributed
 from latentcgan.learning import train as T
@@ -19,21 +19,8 @@ from latentcgan.learning.models import load_model
 from latentcgan.world.dataset import collect, load_dataset
 
 WORKER = Path(__file__).with_name("ddp_worker.py")
-MODEL = ModelParams(trunk=(16,) * 7, conv_channels=(2, 2, 2, 2, 2), obs_width=16)  # BN + SN on
-PARAMS = TrainParams(
-    steps=8,
-    batch_size=32,
-    conditions_per_batch=4,
-    lr=1e-3,
-    validate_every=4,
-    validation_conditions=1,
-    validation_samples=8,
-    checkpoint_every=2,
-    quality_conditions=1,
-    region_fraction=0.5,
-    line_fraction=0.25,
-    lambda_line=1.0,  # the classifier and its optimiser too
-)
+MODEL, PARAMS = tiny_train_params()  # BN + SN on, the classifier and its optimiser too
+PARAMS = dataclasses.replace(PARAMS, validate_every=4)
 TWO = distributed.Context(rank=1, world_size=2)
 
 

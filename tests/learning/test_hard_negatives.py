@@ -6,29 +6,17 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from conftest import tiny_train_params
 
-from latentcgan.config import ModelParams, TrainParams
+from latentcgan.config import TrainParams
 from latentcgan.errors import InputError
 from latentcgan.learning import hard_negatives as H
 from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
 from latentcgan.world.scene import Scene, unscale_joints
 
-MODEL = ModelParams(trunk=(16,) * 7, conv_channels=(2, 2, 2, 2, 2), obs_width=16)
-PARAMS = TrainParams(
-    steps=8,
-    batch_size=32,
-    conditions_per_batch=4,
-    lr=1e-3,
-    validate_every=2,
-    validation_conditions=1,
-    validation_samples=8,
-    checkpoint_every=2,
-    quality_conditions=0,
-    region_fraction=0.5,
-    line_fraction=0.25,
-    lambda_line=1.0,
-)
+MODEL, PARAMS = tiny_train_params()
+PARAMS = dataclasses.replace(PARAMS, quality_conditions=0)
 HARD = dataclasses.replace(PARAMS, hardneg_every=2, hardneg_pairs=4, hardneg_points=8)
 #: sums and absolute sums of G, E, D's float state after 8 steps of PARAMS, recorded with the
 #: code before the extensions existed (commit 6b75fc8): off, they change nothing.

@@ -6,29 +6,15 @@ import json
 import numpy as np
 import pytest
 import torch
-from conftest import BIN, run_in
+from conftest import BIN, run_in, tiny_train_params
 
-from latentcgan.config import ModelParams, TrainParams
+from latentcgan.config import TrainParams
 from latentcgan.errors import InputError
 from latentcgan.learning import losses
 from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
 
-MODEL = ModelParams(trunk=(16,) * 7, conv_channels=(2, 2, 2, 2, 2), obs_width=16)
-PARAMS = TrainParams(
-    steps=8,
-    batch_size=32,
-    conditions_per_batch=4,
-    lr=1e-3,
-    validate_every=2,
-    validation_conditions=1,
-    validation_samples=8,
-    checkpoint_every=2,
-    quality_conditions=1,
-    region_fraction=0.5,
-    line_fraction=0.25,
-    lambda_line=1.0,
-)
+MODEL, PARAMS = tiny_train_params()
 
 
 def test_variant_params():

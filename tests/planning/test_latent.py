@@ -25,13 +25,7 @@ STEPS = 80  # waypoints (paper: 200; fewer keep the tests fast)
 COST_KEY = {"velocity": "v", "acceleration": "a", "jerk": "j"}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """The machine's 2 cores are shared: torch's default of 2 threads thrashes under load."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 @pytest.fixture(scope="module")
