@@ -263,6 +263,24 @@ def path_index(n: int, time: np.ndarray | None = None) -> list:
     return index
 
 
+def _log_series(rec, prefix: str, names, values: np.ndarray, index: list) -> None:
+    """One scalar series per column of ``values`` (N, k), ``prefix/<name>``, joint colours."""
+    import rerun as rr
+
+    for j, name in enumerate(names):
+        rr.send_columns(
+            f"{prefix}/{name}",
+            indexes=index,
+            columns=rr.Scalars.columns(scalars=values[:, j]),
+            recording=rec,
+        )
+        rec.log(
+            f"{prefix}/{name}",
+            rr.SeriesLines(colors=[JOINT_COLORS[j]], names=[name]),
+            static=True,
+        )
+
+
 def log_joint_path(
     rec, scene: Scene, path: np.ndarray, label: str = "joint", time: np.ndarray | None = None
 ) -> None:
@@ -272,18 +290,7 @@ def log_joint_path(
 
     path = np.atleast_2d(path)
     index = path_index(len(path), time)
-    for j, name in enumerate(JOINT_NAMES):
-        rr.send_columns(
-            f"path/{label}/{name}",
-            indexes=index,
-            columns=rr.Scalars.columns(scalars=path[:, j]),
-            recording=rec,
-        )
-        rec.log(
-            f"path/{label}/{name}",
-            rr.SeriesLines(colors=[JOINT_COLORS[j]], names=[name]),
-            static=True,
-        )
+    _log_series(rec, f"path/{label}", JOINT_NAMES, path, index)
     flange = scene.flange_position(path)
     rec.log(
         f"{FLANGE_PATH}/{label}",
@@ -317,22 +324,10 @@ def passing_times(traj, path: np.ndarray, tolerance: float = 0.02) -> np.ndarray
 
 def log_latent_path(rec, latent: np.ndarray, time: np.ndarray | None = None) -> None:
     """The latent path (W, 6) in [0, 1]^6 on the ``waypoint`` timeline (and ``time``, given)."""
-    import rerun as rr
 
     latent = np.atleast_2d(latent)
     index = path_index(len(latent), time)
-    for j in range(latent.shape[1]):
-        rr.send_columns(
-            f"path/latent/z{j + 1}",
-            indexes=index,
-            columns=rr.Scalars.columns(scalars=latent[:, j]),
-            recording=rec,
-        )
-        rec.log(
-            f"path/latent/z{j + 1}",
-            rr.SeriesLines(colors=[JOINT_COLORS[j]], names=[f"z{j + 1}"]),
-            static=True,
-        )
+    _log_series(rec, "path/latent", [f"z{j + 1}" for j in range(latent.shape[1])], latent, index)
 
 
 def log_trajectory_plots(rec, traj) -> None:
