@@ -77,7 +77,33 @@ class ModelParams:
     at the start of training, stored in the checkpoint), so that the few pixels in which the
     conditions differ reach the convs at O(1) scale without BN."""
 
+    kind: str = "mlp"
+    """``mlp``: G and E are two trunks (paper). ``flow`` (extension, issue 11): G is a conditional
+    neural spline flow, a bijection of the latent cube onto the joint cube, and E is exactly its
+    inverse, so every code's posture is reachable and every posture reconstructs to itself
+    (``trunk``, ``gated``, ``spectral_norm``, ``residual``, ``encoder_margin`` unused; the
+    condition branch is the same)."""
+    flow_transforms: int = 6
+    """Extension (``kind: flow``): coupling transforms (halves alternate)."""
+    flow_bins: int = 16
+    """Extension (``kind: flow``): bins of each monotonic rational-quadratic spline."""
+    flow_hidden: tuple[int, ...] = (128, 128)
+    """Extension (``kind: flow``): hidden widths of each coupling's hyper network."""
+    flow_context: int = 64
+    """Extension (``kind: flow``): width of the condition-branch head fed to every coupling."""
+
     def validate(self) -> None:
+        if self.kind not in ("mlp", "flow"):
+            raise InputError(f"params key model.kind: expected 'mlp' or 'flow', got {self.kind!r}")
+        if self.flow_transforms < 1 or self.flow_bins < 2 or self.flow_context < 1:
+            raise InputError(
+                "params keys model.flow_transforms / flow_bins / flow_context: expected >= 1, "
+                f">= 2, >= 1, got {self.flow_transforms}, {self.flow_bins}, {self.flow_context}"
+            )
+        if not self.flow_hidden or min(self.flow_hidden) < 1:
+            raise InputError(
+                f"params key model.flow_hidden: expected positive widths, got {self.flow_hidden}"
+            )
         if len(self.trunk) < 2 or min(self.trunk) < 1:
             raise InputError(
                 f"params key model.trunk: expected >= 2 positive widths, got {self.trunk}"
@@ -663,18 +689,28 @@ def load_section(section: str, cls, path: str | Path = PARAMS_FILE):
 
 
 def load_variants(path: str | Path = PARAMS_FILE) -> dict[str, dict]:
-    """The ``variants`` section: extension variant name -> overrides of the ``train`` section
-    (each checked by building the TrainParams it gives); {} when the section is absent."""
+    """The ``variants`` section: extension variant name -> overrides of the ``train`` section,
+    plus optionally ``model:`` overrides of the ``model`` section (each checked by building the
+    params it gives); {} when the section is absent."""
     raw = load_raw(path).get("variants") or {}
     if not isinstance(raw, dict):
         raise InputError(f"params section 'variants': expected a mapping, got {raw!r}")
     base = load_raw(path).get("train") or {}
+    base_model = load_raw(path).get("model") or {}
     for name, overrides in raw.items():
         if name in ("full", "no_map", "no_col") or not isinstance(overrides, dict):
             raise InputError(
                 f"params key variants.{name}: expected a new variant name mapped to train overrides"
             )
+        overrides = dict(overrides)
+        model = overrides.pop("model", None) or {}
+        if not isinstance(model, dict):
+            raise InputError(
+                f"params key variants.{name}.model: expected a mapping of model overrides, "
+                f"got {model!r}"
+            )
         from_mapping(TrainParams, f"variants.{name}", {**base, **overrides})
+        from_mapping(ModelParams, f"variants.{name}.model", {**base_model, **model})
     return raw
 
 

@@ -159,6 +159,94 @@ class Encoder(ConditionedMLP):
         return x + r if self.params.residual else r
 
 
+class FlowGenerator(nn.Module):
+    """Extension (``model.kind: flow``, issue 11): G(z, c) = T_c(z), a conditional neural spline
+    flow (zuko's coupling NSF) that maps the latent cube [0, 1]^6 one-to-one onto the scaled
+    joint cube. Each coupling moves one half of the coordinates by monotonic rational-quadratic
+    splines of [-B, B] onto itself, so the cube maps onto the cube; the splines' hyper networks
+    see the other half and the condition features (one FC_obs head of width ``flow_context``
+    on the same condition branch as the trunks). The last layer of every hyper network starts
+    at zero: G starts as the identity, like the residual trunk."""
+
+    #: spline (co)domain of zuko's MonotonicRQSTransform; the cube [0, 1] is mapped onto it
+    BOUND = 5.0
+
+    def __init__(self, params: ModelParams):
+        super().__init__()
+        import zuko
+
+        self.params = params
+        self.features = ConditionFeatures(params, (params.flow_context,))
+        flow = zuko.flows.NSF(
+            6,
+            context=params.flow_context,
+            bins=params.flow_bins,
+            transforms=params.flow_transforms,
+            passes=2,
+            hidden_features=tuple(params.flow_hidden),
+        )
+        self.transform = flow.transform  # lazy: context (B, w) -> the composed bijection
+        for t in self.transform.transforms:
+            last = [m for m in t.hyper.modules() if isinstance(m, nn.Linear)][-1]
+            nn.init.zeros_(last.weight)
+            nn.init.zeros_(last.bias)
+
+    def condition_features(self, depth: torch.Tensor) -> list[torch.Tensor]:
+        """The flow's context (K, flow_context) of condition images, as a one-element list."""
+        if depth.dim() == 3:
+            depth = depth.unsqueeze(1)
+        return self.features(depth)
+
+    def _bijection(self, n: int, gates: list[torch.Tensor], index: torch.Tensor | None):
+        ctx = gates[0]
+        if index is not None:
+            ctx = ctx[index]
+        elif ctx.shape[0] != n:
+            if ctx.shape[0] != 1:
+                raise ValueError(f"{ctx.shape[0]} condition images for {n} samples: pass an index")
+            ctx = ctx.expand(n, -1)
+        return self.transform(ctx)
+
+    def forward_features(self, z, gates, index=None):
+        u = self.BOUND * (2.0 * z - 1.0)
+        return 0.5 * (self._bijection(len(z), gates, index)(u) / self.BOUND + 1.0)
+
+    def inverse_features(self, x, gates, index=None):
+        """T_c^-1(x): the exact inverse (two coupling passes, analytic spline inverses)."""
+        u = self.BOUND * (2.0 * x - 1.0)
+        return 0.5 * (self._bijection(len(x), gates, index).inv(u) / self.BOUND + 1.0)
+
+    def forward(self, z, depth, index=None):
+        return self.forward_features(z, self.condition_features(depth), index)
+
+
+class FlowEncoder(nn.Module):
+    """Extension (``model.kind: flow``): E = G^-1 exactly, with G's weights. It holds the
+    generator without registering it, so E has no parameters or state of its own (the
+    optimiser, the checkpoint and ``.to`` see the weights once, through G)."""
+
+    def __init__(self, generator: FlowGenerator):
+        super().__init__()
+        object.__setattr__(self, "_generator", generator)
+
+    @property
+    def features(self) -> ConditionFeatures:
+        return self._generator.features
+
+    @property
+    def params(self) -> ModelParams:
+        return self._generator.params
+
+    def condition_features(self, depth: torch.Tensor) -> list[torch.Tensor]:
+        return self._generator.condition_features(depth)
+
+    def forward_features(self, x, gates, index=None):
+        return self._generator.inverse_features(x, gates, index)
+
+    def forward(self, x, depth, index=None):
+        return self.forward_features(x, self.condition_features(depth), index)
+
+
 class Discriminator(ConditionedMLP):
     """D(theta, c): scaled posture (B, 6) -> logit (B, 1) of "a collision-free data posture"."""
 
@@ -170,8 +258,8 @@ class Discriminator(ConditionedMLP):
 class LatentModel:
     """A trained (or fresh) cGAN with numpy helpers in radians; networks kept in eval mode."""
 
-    generator: Generator
-    encoder: Encoder
+    generator: Generator | FlowGenerator
+    encoder: Encoder | FlowEncoder
     discriminator: Discriminator
     params: ModelParams
     train_params: dict = field(default_factory=dict)
@@ -227,10 +315,14 @@ class LatentModel:
         return self.discriminator(x, self._depth(depth))[:, 0].double().cpu().numpy()
 
 
-def build_networks(params: ModelParams, seed: int = 0) -> tuple[Generator, Encoder, Discriminator]:
-    """Fresh G, E, D with weights drawn from ``seed`` (independent of the global RNG state)."""
+def build_networks(params: ModelParams, seed: int = 0) -> tuple[nn.Module, nn.Module, Discriminator]:
+    """Fresh G, E, D with weights drawn from ``seed`` (independent of the global RNG state);
+    for ``kind: flow`` E is G's inverse (:class:`FlowEncoder`)."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
+        if params.kind == "flow":
+            g = FlowGenerator(params)
+            return g, FlowEncoder(g), Discriminator(params)
         return Generator(params), Encoder(params), Discriminator(params)
 
 
@@ -297,8 +389,10 @@ def model_from_checkpoint(payload: dict, path: str | Path = "checkpoint") -> Lat
         for net, key in ((g, "generator"), (e, "encoder"), (d, "discriminator")):
             state = dict(payload[key])
             # checkpoints from before depth standardisation existed: identity standardisation
+            own = net.state_dict()
             for buf in ("features.depth_mean", "features.depth_scale"):
-                state.setdefault(buf, net.state_dict()[buf])
+                if buf in own:  # (a flow's E has no state of its own)
+                    state.setdefault(buf, own[buf])
             net.load_state_dict(state)
     except (KeyError, RuntimeError) as exc:
         raise InputError(f"{path}: checkpoint does not match its model args ({exc})") from None

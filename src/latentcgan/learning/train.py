@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from latentcgan.config import ModelParams, TrainParams, to_dict
+from latentcgan.config import ModelParams, TrainParams, from_mapping, to_dict
 from latentcgan.errors import InputError
 from latentcgan.files import atomic_path
 from latentcgan.hardware import resolve_device
@@ -65,7 +65,8 @@ def variant_params(
     ``extensions`` (params.yaml ``variants``) is ``full`` with its train overrides."""
     extensions = extensions or {}
     if variant in extensions:
-        return dataclasses.replace(params, **extensions[variant])
+        overrides = {k: v for k, v in extensions[variant].items() if k != "model"}
+        return dataclasses.replace(params, **overrides)
     if variant not in VARIANTS:
         known = ", ".join([*VARIANTS, *extensions])
         raise InputError(f"variant {variant!r}: expected one of {known}")
@@ -77,6 +78,17 @@ def variant_params(
     return dataclasses.replace(
         params, steps=steps, lambda_col=0.0, lambda_col_shelf=0.0, lambda_line=0.0
     )
+
+
+def variant_model_params(
+    model_params: ModelParams, variant: str, extensions: dict[str, dict] | None = None
+) -> ModelParams:
+    """The network params a variant trains with: the ``model`` section, with the ``model:``
+    overrides of an extension variant (params.yaml ``variants``) when it has some."""
+    overrides = ((extensions or {}).get(variant) or {}).get("model") or {}
+    if not overrides:
+        return model_params
+    return from_mapping(ModelParams, f"variants.{variant}.model", {**to_dict(model_params), **overrides})
 
 
 # --------------------------------------------------------------------------------------- data
@@ -459,15 +471,20 @@ def train_step(
         d.forward_features(fake, gates_d, idx)[:, 0], params.gan_loss
     )
     metrics.update(m)
-    z_free = e.forward_features(batch.x_free, gates_e, idx)
-    x_rec = g.forward_features(z_free, gates_g, idx)
-    z_rec = e.forward_features(fake, gates_e, idx)
-    l_rec, m = losses.reconstruction_loss(
-        batch.x_free, x_rec, z, z_rec, near_ok if params.switch_rec else None
-    )
-    metrics.update(m)
+    total = params.lambda_gan * ramp * l_gan
+    if params.lambda_rec > 0:
+        z_free = e.forward_features(batch.x_free, gates_e, idx)
+        x_rec = g.forward_features(z_free, gates_g, idx)
+        z_rec = e.forward_features(fake, gates_e, idx)
+        l_rec, m = losses.reconstruction_loss(
+            batch.x_free, x_rec, z, z_rec, near_ok if params.switch_rec else None
+        )
+        metrics.update(m)
+        total = total + params.lambda_rec * l_rec
+    else:  # (a flow's E = G^-1: nothing to reconstruct; the codes only for the metric below)
+        with torch.no_grad():
+            z_free = e.forward_features(batch.x_free, gates_e, idx)
     lam_map = lambda_map_at(params, state.step)
-    total = params.lambda_gan * ramp * l_gan + params.lambda_rec * l_rec
     if lam_map > 0:
         l_map, m = losses.map_loss(
             batch.x_free, g.forward_features(batch.x_free, gates_g, idx), near_ok
@@ -629,6 +646,7 @@ def train(
     """
     torch.set_num_threads(params.threads)
     params = variant_params(params, variant, extensions)
+    model_params = variant_model_params(model_params, variant, extensions)
     device = resolve_device(params.device, "train.device")
     ctx = distributed.init(device)  # torchrun: this rank's device; else the identity
     device = ctx.device
