@@ -27,6 +27,13 @@ model:
   encoder_margin: 0.05
   batch_norm: true
   standardize_depth: false
+  # Extension (issue 11): kind: flow makes G a conditional spline flow and E = G^-1 exactly
+  # (config.ModelParams); the paper's variants keep the two trunks (mlp).
+  kind: mlp
+  flow_transforms: 6
+  flow_bins: 16
+  flow_hidden: [128, 128]
+  flow_context: 64
 # Training (config.TrainParams). Budget, step-based: full 6000 steps (~12 min alone on this 2-core
 # machine at ~8 steps/s, ~25 min when it is shared), no_map and no_col 2500 steps each (not trained
 # alike: the paper gives no step counts; the budget asks for ~10 min each). Departures from the
