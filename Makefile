@@ -33,9 +33,14 @@ system-packages:
 
 install: system-packages $(BIN)/.installed
 
-## make repro [PROFILE=tiny|paper]: run every DVC stage (default: the CPU profile in params.yaml)
+## make repro [PROFILE=tiny|paper|quick] [JOBS=2]: run every DVC stage (default: the CPU profile in
+## params.yaml); the stale train@<variant> stages run JOBS at a time (one core each), recorded in
+## dvc.lock by `dvc commit` (src/latentcgan/experiments/parallel_train.py), then `dvc repro` the rest
+JOBS ?= 2
 repro: install
 	@if [ -n "$(PROFILE)" ]; then $(BIN)/python -m latentcgan.config apply profiles/$(PROFILE).yaml; fi
+	$(BIN)/dvc repro conditions collect path_targets
+	PYTHONPATH=src $(BIN)/python -m latentcgan.experiments.parallel_train --jobs $(JOBS)
 	$(BIN)/dvc repro
 
 ## make train-ddp NPROC=2 VARIANT=full [TORCHRUN='--nnodes 2 --nproc_per_node 8 --rdzv_backend c10d

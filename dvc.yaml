@@ -134,9 +134,8 @@ stages:
     deps:
       - pipeline/table1.py
       - src/latentcgan/experiments/evaluation.py
-      - metrics/evaluate/full.json
-      - metrics/evaluate/no_map.json
-      - metrics/evaluate/no_col.json
+      # every variant's file (the extensions' too), as pipeline/table1.py reads them all
+      - metrics/evaluate
     outs:
       - reports/table1.md:
           cache: false

@@ -1,0 +1,118 @@
+"""Train the stale ``train@<variant>`` stages side by side, then record them in ``dvc.lock``.
+
+``dvc repro`` runs one stage at a time, and one training uses one core (``train.threads: 1``),
+so on this 2-core machine half the CPU would idle through the longest part of ``make repro``.
+This runs each stale train stage's own command (``PYTHONPATH=src python pipeline/train.py
+<variant>``, exactly what ``dvc repro`` would run) in up to ``--jobs`` worker processes, longest
+first, and then ``dvc commit``\\ s each finished stage, so that ``dvc.lock`` holds the same hashes
+a sequential ``dvc repro`` would have written (training is seeded and single-threaded: the bytes
+do not depend on what runs beside it). Each worker's output goes to
+``checkpoints/<variant>/train.log``. Upstream stages must be up to date (``make repro`` runs
+``dvc repro conditions collect path_targets`` first)::
+
+    python -m latentcgan.experiments.parallel_train --jobs 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+
+import yaml
+
+from latentcgan.errors import InputError
+
+
+def train_variants(dvc_yaml: str | Path = "dvc.yaml") -> list[str]:
+    """The ``foreach`` items of the ``train`` stage in ``dvc.yaml``."""
+    stages = (yaml.safe_load(Path(dvc_yaml).read_text()) or {}).get("stages") or {}
+    items = (stages.get("train") or {}).get("foreach")
+    if not isinstance(items, list) or not items:
+        raise InputError(f"{dvc_yaml}: expected a `train` stage with a foreach list of variants")
+    return [str(v) for v in items]
+
+
+def stale(variants: list[str]) -> list[str]:
+    """The variants whose ``train@<variant>`` stage ``dvc status`` reports as changed."""
+    out = subprocess.run(
+        ["dvc", "status", "--json", *[f"train@{v}" for v in variants]],
+        capture_output=True,
+        text=True,
+    )
+    if out.returncode != 0:
+        raise InputError(f"dvc status failed: {out.stderr.strip() or out.stdout.strip()}")
+    changed = json.loads(out.stdout or "{}")
+    return [v for v in variants if f"train@{v}" in changed]
+
+
+def cost(variant: str) -> float:
+    """Relative training cost of a variant from the resolved params (steps x per-step cost)."""
+    from latentcgan.config import ModelParams, TrainParams, load_section, load_variants
+    from latentcgan.learning.train import variant_model_params, variant_params
+
+    ext = load_variants()
+    params = variant_params(load_section("train", TrainParams), variant, ext)
+    model = variant_model_params(load_section("model", ModelParams), variant, ext)
+    per_step = 1.0 + (1.5 if params.lambda_path > 0 else 0.0) + (2.5 if model.kind == "flow" else 0)
+    return params.steps * per_step
+
+
+def run_one(variant: str) -> tuple[str, int, float, Path]:
+    log = Path("checkpoints") / variant / "train.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "PYTHONPATH": "src"}
+    start = time.perf_counter()
+    with open(log, "w") as f:
+        rc = subprocess.run(
+            [sys.executable, "pipeline/train.py", variant], stdout=f, stderr=subprocess.STDOUT, env=env
+        ).returncode
+    return variant, rc, time.perf_counter() - start, log
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m latentcgan.experiments.parallel_train",
+        description="Run the stale train@<variant> DVC stages in parallel worker processes "
+        "(longest first), then `dvc commit` them. Upstream stages must be up to date.",
+    )
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    args = ap.parse_args(argv)
+    if args.jobs < 1:
+        print(f"error: --jobs: expected >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    try:
+        todo = sorted(stale(train_variants()), key=cost, reverse=True)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not todo:
+        print("parallel_train: every train stage is up to date")
+        return 0
+    print(f"parallel_train: {len(todo)} stale train stage(s), {args.jobs} at a time: {', '.join(todo)}")
+    failed = []
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [pool.submit(run_one, v) for v in todo]
+        for future in as_completed(futures):
+            variant, rc, seconds, log = future.result()
+            print(f"  train@{variant}: {'ok' if rc == 0 else f'FAILED (exit {rc})'} "
+                  f"after {seconds / 60:.1f} min; log {log}")
+            if rc != 0:
+                failed.append((variant, log))
+                continue
+            done = subprocess.run(["dvc", "commit", "--force", f"train@{variant}"])
+            if done.returncode != 0:
+                failed.append((variant, log))
+    for variant, log in failed:
+        tail = log.read_text().splitlines()[-15:] if log.is_file() else []
+        print(f"error: train@{variant} failed; last lines of {log}:", *tail, sep="\n  ", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,110 @@
+"""The flow extension (model.kind: flow): G a conditional spline flow on the latent cube, E its
+exact inverse; trained, saved and loaded like the two-trunk model."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from latentcgan.config import ModelParams, TrainParams, load_variants
+from latentcgan.errors import InputError
+from latentcgan.learning import train as T
+from latentcgan.learning.models import LatentModel, build_networks, load_model, save_model
+
+FLOW = ModelParams(
+    conv_channels=(2, 2, 2, 2, 2),
+    obs_width=8,
+    kind="flow",
+    flow_transforms=2,
+    flow_bins=4,
+    flow_hidden=(8,),
+    flow_context=4,
+)
+
+
+def _perturbed(seed=0):
+    g, e, d = build_networks(FLOW, seed)
+    gen = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for p in g.parameters():
+            p.add_(0.3 * torch.randn(p.shape, generator=gen))
+    g.eval()
+    return g, e, d
+
+
+def test_flow_starts_as_the_identity_and_e_has_no_weights_of_its_own():
+    g, e, _ = build_networks(FLOW, 0)
+    g.eval()
+    z = torch.rand(7, 6, generator=torch.Generator().manual_seed(1))
+    depth = torch.rand(2, 1, 60, 80)
+    out = g(z, depth, torch.arange(7) % 2)
+    assert torch.allclose(out, z, atol=1e-6)
+    assert list(e.parameters()) == [] and e.state_dict() == {}
+    assert e.features is g.features
+
+
+def test_e_is_the_exact_inverse_of_g_and_the_cube_maps_onto_the_cube():
+    g, e, _ = _perturbed()
+    depth = torch.rand(3, 1, 60, 80, generator=torch.Generator().manual_seed(2))
+    idx = torch.arange(300) % 3
+    z = torch.rand(300, 6, generator=torch.Generator().manual_seed(3))
+    z[:6] = torch.tensor([0.0, 1.0, 0.0, 1.0, 0.0, 1.0])  # corners stay inside
+    with torch.no_grad():
+        x = g(z, depth, idx)
+        back = e(x, depth, idx)
+    assert (x - z).abs().max() > 0.02  # the perturbed flow is not the identity
+    assert x.min() >= -1e-5 and x.max() <= 1 + 1e-5
+    assert (back - z).abs().max() < 1e-4
+    # the bijection depends on the condition
+    with torch.no_grad():
+        other = g(z, depth.flip(0), idx)
+    assert (other - x).abs().max() > 1e-3
+
+
+def test_flow_checkpoint_round_trip_and_numpy_helpers(tmp_path):
+    g, e, d = _perturbed(4)
+    model = LatentModel(g, e, d, FLOW)
+    save_model(tmp_path / "m.pt", model)
+    loaded = load_model(tmp_path / "m.pt")
+    assert loaded.params.kind == "flow"
+    depth = np.random.default_rng(0).random((60, 80)).astype(np.float32)
+    z = np.random.default_rng(1).random((5, 6))
+    theta = model.generate(z, depth)
+    np.testing.assert_array_equal(loaded.generate(z, depth), theta)
+    np.testing.assert_allclose(loaded.encode(theta, depth), z, atol=1e-4)
+
+
+def test_flow_trains_on_the_path_term_without_reconstruction(tiny_data, one_thread):
+    ds, depth = tiny_data
+    params = TrainParams(
+        steps=3, batch_size=16, conditions_per_batch=2, lambda_rec=0.0, validate_every=3
+    )
+    data = T.prepare_data(ds, depth)
+    state = T.init_state(FLOW, params, data.depth)
+    batch = T.sample_batch(data, params, torch.Generator().manual_seed(0))
+    metrics = T.train_step(state, batch, params)
+    assert "loss/rec" not in metrics and np.isfinite(metrics["loss/ge_total"])
+    assert state.opt_ge.param_groups[0]["params"]  # G's weights, once
+    ids = [id(p) for p in state.opt_ge.param_groups[0]["params"]]
+    assert len(ids) == len(set(ids))
+
+
+def test_variants_may_override_model_keys(tmp_path):
+    f = tmp_path / "params.yaml"
+    f.write_text(
+        "model: {obs_width: 8}\ntrain: {steps: 10}\n"
+        "variants:\n  full_flow: {lambda_rec: 0.0, model: {kind: flow, flow_hidden: [8, 8]}}\n"
+    )
+    ext = load_variants(f)
+    mp = T.variant_model_params(ModelParams(obs_width=8), "full_flow", ext)
+    assert mp.kind == "flow" and mp.flow_hidden == (8, 8) and mp.obs_width == 8
+    assert T.variant_model_params(ModelParams(), "full", ext) == ModelParams()
+    tp = T.variant_params(TrainParams(steps=10), "full_flow", ext)
+    assert tp == dataclasses.replace(TrainParams(steps=10), lambda_rec=0.0)
+    f.write_text("train: {steps: 10}\nvariants:\n  x: {model: {kind: tree}}\n")
+    with pytest.raises(InputError, match="model.kind"):
+        load_variants(f)
+    f.write_text("train: {steps: 10}\nvariants:\n  x: {model: 3}\n")
+    with pytest.raises(InputError, match="variants.x.model"):
+        load_variants(f)
