@@ -29,7 +29,7 @@ stages:
       - metrics/timings/collect.json:
           cache: false
   train:
-    foreach: [full, no_map, no_col, full_pathdistill]
+    foreach: [full, no_map, no_col, flow_pathdistill]
     do:
       cmd: PYTHONPATH=src python pipeline/train.py ${item}
       deps:
@@ -99,7 +99,7 @@ stages:
       - metrics/path_targets.json:
           cache: false
   evaluate:
-    foreach: [full, no_map, no_col, full_pathdistill]
+    foreach: [full, no_map, no_col, flow_pathdistill]
     do:
       cmd: PYTHONPATH=src python pipeline/evaluate.py ${item}
       deps:

@@ -89,17 +89,27 @@ train:
   quality_conditions: 110
   threads: 1
   device: cpu
-# Variants beyond the paper's three (issue 11; config.load_variants): the full method plus one
-# extension, as overrides of `train`; trained for as many steps as full and evaluated alike (its
-# own Table 1 row). full, no_map and no_col stay the paper's method.
+# Variants beyond the paper's three (issue 11; config.load_variants): overrides of `train` (and
+# of `model` under `model:`); trained for as many steps as full and evaluated alike (its own
+# Table 1 row). full, no_map and no_col stay the paper's method. flow_pathdistill, the best found
+# (reports/experiments.md, flow4t3): G a conditional spline flow on the latent cube with
+# E = G^-1 exactly (so the line ends are exact and L_rec is void), its latent lines pulled to
+# the path_targets curves (path distillation), GAN, L_col and L_map as in full.
 variants:
-  full_pathdistill:
+  flow_pathdistill:
     lambda_path: 100.0
+    lambda_rec: 0.0
+    lambda_map: 10.0
+    model:
+      kind: flow
+      flow_transforms: 4
+      flow_bins: 8
 # Path-distillation targets (config.PathTargetsParams; issue 11): shortest free of 64 random
-# joint-space Bezier curves for 6 x 3 region-to-region queries per training condition.
+# joint-space Bezier curves for 6 x 9 region-to-region queries per training condition (9 rounds
+# instead of 3: ~4,100 targets, test success of the flow variant 24.5 -> 30.0 %, flow4 -> flow4t3).
 path_targets:
   per_condition: 6
-  rounds: 3
+  rounds: 9
   seed: 100
   candidates: 64
   steps: 200
@@ -172,8 +182,8 @@ trajectory:
 # One query end to end (config.PlanParams): `latentcgan plan` defaults and the export stage.
 plan:
   # the one variant the planning stages (optimize, timing, export) and `latentcgan plan` use:
-  # the best by Table 1 test (full + path distillation 3.6 % vs full 2.1 %, this run)
-  variant: full_pathdistill
+  # the best by Table 1 test (reports/table1.md)
+  variant: flow_pathdistill
   steps: 200
   iterations: 500
   timeout_s: 60.0

@@ -180,3 +180,23 @@ def test_planner_api_in_three_lines(model):
     assert result.solved and planner.scene.path_is_free(result.path)
     assert np.array_equal(result.path[0], START) and np.array_equal(result.path[-1], GOAL)
     assert result.seconds["total"] > 0 and result.candidates == 16
+
+
+def test_the_planner_runs_a_flow_model_whose_line_ends_are_exact(scene):
+    """The flow extension (model.kind: flow): E = G^-1, so the straight line's ends decode to the
+    query's postures; candidates, CAG and the objective optimisation run on it unchanged."""
+    flow = ModelParams(
+        conv_channels=(2,) * 5, obs_width=8, kind="flow", flow_transforms=2, flow_bins=4,
+        flow_hidden=(8,), flow_context=4,
+    )
+    m = build_model(flow, seed=2)
+    with torch.no_grad():
+        gen = torch.Generator().manual_seed(0)
+        for p in m.generator.parameters():
+            p.add_(0.3 * torch.randn(p.shape, generator=gen))
+    planner = planner_for(m, scene, 4)
+    result = planner.plan(START2, GOAL2)
+    assert result.solved and planner.scene.path_is_free(result.path)
+    depth = planner.depth
+    line = m.generate(m.encode(np.stack([START2, GOAL2]), depth), depth)
+    np.testing.assert_allclose(line, np.stack([START2, GOAL2]), atol=1e-4)

@@ -51,7 +51,7 @@ LABELS = {
     "no_col": "w/o L_col",
     "full_pathdistill": "full + path distillation",
     "full_hardneg": "full + hard negatives",
-    "full_flow": "full, flow G with E = G⁻¹, + path distillation",
+    "flow_pathdistill": "flow G (E = G⁻¹) + path distillation",
 }
 
 

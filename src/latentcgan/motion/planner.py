@@ -406,8 +406,8 @@ def _frozen(net: torch.nn.Module, previous: torch.nn.Module | None) -> torch.nn.
     if previous is not None and getattr(previous, "_source", None) == (id(net), version):
         return previous
     params = getattr(net, "params", None)
-    if params is None or not getattr(params, "spectral_norm", False):
-        return net
+    if params is None or not any(parametrize.is_parametrized(m, "weight") for m in net.modules()):
+        return net  # nothing spectral-normalised (e.g. the flow extension's G and E)
     plain = type(net)(dataclasses.replace(params, spectral_norm=False))
     state = {k: v for k, v in net.state_dict().items() if ".parametrizations." not in k}
     with torch.no_grad():
