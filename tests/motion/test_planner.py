@@ -186,8 +186,13 @@ def test_the_planner_runs_a_flow_model_whose_line_ends_are_exact(scene):
     """The flow extension (model.kind: flow): E = G^-1, so the straight line's ends decode to the
     query's postures; candidates, CAG and the objective optimisation run on it unchanged."""
     flow = ModelParams(
-        conv_channels=(2,) * 5, obs_width=8, kind="flow", flow_transforms=2, flow_bins=4,
-        flow_hidden=(8,), flow_context=4,
+        conv_channels=(2,) * 5,
+        obs_width=8,
+        kind="flow",
+        flow_transforms=2,
+        flow_bins=4,
+        flow_hidden=(8,),
+        flow_context=4,
     )
     m = build_model(flow, seed=2)
     with torch.no_grad():

@@ -315,7 +315,9 @@ class LatentModel:
         return self.discriminator(x, self._depth(depth))[:, 0].double().cpu().numpy()
 
 
-def build_networks(params: ModelParams, seed: int = 0) -> tuple[nn.Module, nn.Module, Discriminator]:
+def build_networks(
+    params: ModelParams, seed: int = 0
+) -> tuple[nn.Module, nn.Module, Discriminator]:
     """Fresh G, E, D with weights drawn from ``seed`` (independent of the global RNG state);
     for ``kind: flow`` E is G's inverse (:class:`FlowEncoder`)."""
     with torch.random.fork_rng(devices=[]):

@@ -88,7 +88,9 @@ def variant_model_params(
     overrides = ((extensions or {}).get(variant) or {}).get("model") or {}
     if not overrides:
         return model_params
-    return from_mapping(ModelParams, f"variants.{variant}.model", {**to_dict(model_params), **overrides})
+    return from_mapping(
+        ModelParams, f"variants.{variant}.model", {**to_dict(model_params), **overrides}
+    )
 
 
 # --------------------------------------------------------------------------------------- data
