@@ -692,11 +692,12 @@ def load_variants(path: str | Path = PARAMS_FILE) -> dict[str, dict]:
     """The ``variants`` section: extension variant name -> overrides of the ``train`` section,
     plus optionally ``model:`` overrides of the ``model`` section (each checked by building the
     params it gives); {} when the section is absent."""
-    raw = load_raw(path).get("variants") or {}
+    params = load_raw(path)
+    raw = params.get("variants") or {}
     if not isinstance(raw, dict):
         raise InputError(f"params section 'variants': expected a mapping, got {raw!r}")
-    base = load_raw(path).get("train") or {}
-    base_model = load_raw(path).get("model") or {}
+    base = params.get("train") or {}
+    base_model = params.get("model") or {}
     for name, overrides in raw.items():
         if name in ("full", "no_map", "no_col") or not isinstance(overrides, dict):
             raise InputError(

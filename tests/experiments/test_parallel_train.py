@@ -18,7 +18,7 @@ def test_the_train_variants_come_from_dvc_yaml(tmp_path):
 
 
 def test_longest_first_the_flow_variant_before_the_ablations():
-    costs = {v: parallel_train.cost(v) for v in parallel_train.train_variants()}
+    costs = parallel_train.costs(parallel_train.train_variants())
     assert costs["flow_pathdistill"] > costs["full"] >= costs["no_map"]
 
 

@@ -51,16 +51,21 @@ def stale(variants: list[str]) -> list[str]:
     return [v for v in variants if f"train@{v}" in changed]
 
 
-def cost(variant: str) -> float:
-    """Relative training cost of a variant from the resolved params (steps x per-step cost)."""
+def costs(variants: list[str]) -> dict[str, float]:
+    """Relative training cost of each variant from its resolved params (steps x per-step cost),
+    params.yaml read once."""
     from latentcgan.config import ModelParams, TrainParams, load_section, load_variants
     from latentcgan.learning.train import variant_model_params, variant_params
 
     ext = load_variants()
-    params = variant_params(load_section("train", TrainParams), variant, ext)
-    model = variant_model_params(load_section("model", ModelParams), variant, ext)
-    per_step = 1.0 + (1.5 if params.lambda_path > 0 else 0.0) + (2.5 if model.kind == "flow" else 0)
-    return params.steps * per_step
+    train, model = load_section("train", TrainParams), load_section("model", ModelParams)
+    out = {}
+    for v in variants:
+        params = variant_params(train, v, ext)
+        flow = variant_model_params(model, v, ext).kind == "flow"
+        per_step = 1.0 + (1.5 if params.lambda_path > 0 else 0.0) + (2.5 if flow else 0.0)
+        out[v] = params.steps * per_step
+    return out
 
 
 def run_one(variant: str) -> tuple[str, int, float, Path]:
@@ -70,7 +75,10 @@ def run_one(variant: str) -> tuple[str, int, float, Path]:
     start = time.perf_counter()
     with open(log, "w") as f:
         rc = subprocess.run(
-            [sys.executable, "pipeline/train.py", variant], stdout=f, stderr=subprocess.STDOUT, env=env
+            [sys.executable, "pipeline/train.py", variant],
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            env=env,
         ).returncode
     return variant, rc, time.perf_counter() - start, log
 
@@ -87,21 +95,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --jobs: expected >= 1, got {args.jobs}", file=sys.stderr)
         return 2
     try:
-        todo = sorted(stale(train_variants()), key=cost, reverse=True)
+        todo = stale(train_variants())
+        cost = costs(todo)
+        todo.sort(key=cost.get, reverse=True)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if not todo:
         print("parallel_train: every train stage is up to date")
         return 0
-    print(f"parallel_train: {len(todo)} stale train stage(s), {args.jobs} at a time: {', '.join(todo)}")
+    print(
+        f"parallel_train: {len(todo)} stale train stage(s), {args.jobs} at a time: "
+        + ", ".join(todo)
+    )
     failed = []
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futures = [pool.submit(run_one, v) for v in todo]
         for future in as_completed(futures):
             variant, rc, seconds, log = future.result()
-            print(f"  train@{variant}: {'ok' if rc == 0 else f'FAILED (exit {rc})'} "
-                  f"after {seconds / 60:.1f} min; log {log}")
+            print(
+                f"  train@{variant}: {'ok' if rc == 0 else f'FAILED (exit {rc})'} "
+                f"after {seconds / 60:.1f} min; log {log}"
+            )
             if rc != 0:
                 failed.append((variant, log))
                 continue
@@ -110,7 +125,12 @@ def main(argv: list[str] | None = None) -> int:
                 failed.append((variant, log))
     for variant, log in failed:
         tail = log.read_text().splitlines()[-15:] if log.is_file() else []
-        print(f"error: train@{variant} failed; last lines of {log}:", *tail, sep="\n  ", file=sys.stderr)
+        print(
+            f"error: train@{variant} failed; last lines of {log}:",
+            *tail,
+            sep="\n  ",
+            file=sys.stderr,
+        )
     return 1 if failed else 0
 
 
