@@ -34,9 +34,10 @@ model:
   flow_bins: 16
   flow_hidden: [128, 128]
   flow_context: 64
-# Training (config.TrainParams). Budget, step-based: full 6000 steps (~12 min alone on this 2-core
-# machine at ~8 steps/s, ~25 min when it is shared), no_map and no_col 2500 steps each (not trained
-# alike: the paper gives no step counts; the budget asks for ~10 min each). Departures from the
+# Training (config.TrainParams). Budget, step-based: full and the extension variants 20000 steps,
+# no_map and no_col 6000 each (not trained alike: the paper gives no step counts; make repro trains
+# two at a time, flow_pathdistill, ~4.5 steps/s on one core, beside full, no_map and no_col in turn
+# at ~7.5 steps/s on the other, ~75 min in all on this 2-core machine). Departures from the
 # paper (its values are in profiles/paper.yaml): lr 1e-3 with cosine decay to 5 %, batch 512 free
 # postures over 8 conditions (paper: not given); the 10 cm clearance switch acts on L_map only
 # (switch_rec: false: region postures 5-10 cm from the shelf otherwise never get L_rec); half of
@@ -44,8 +45,8 @@ model:
 # (region_fraction). Line-training extensions (line_fraction, lambda_line) stay off: they made
 # lines collision-free by collapsing G (E03, E06-E08 of the issue-3 note).
 train:
-  steps: 6000
-  ablation_steps: 2500
+  steps: 20000
+  ablation_steps: 6000
   batch_size: 512
   conditions_per_batch: 8
   lr: 0.001
@@ -92,9 +93,10 @@ train:
 # Variants beyond the paper's three (issue 11; config.load_variants): overrides of `train` (and
 # of `model` under `model:`); trained for as many steps as full and evaluated alike (its own
 # Table 1 row). full, no_map and no_col stay the paper's method. flow_pathdistill, the best found
-# (reports/experiments.md, flow4t3): G a conditional spline flow on the latent cube with
-# E = G^-1 exactly (so the line ends are exact and L_rec is void), its latent lines pulled to
-# the path_targets curves (path distillation), GAN, L_col and L_map as in full.
+# (reports/experiments.md: flow4t3 with 16-bin splines, flow4t3_b16, at the 20000 steps above;
+# ~+9 points of Table 1 test per doubling of steps): G a conditional spline flow on the latent
+# cube with E = G^-1 exactly (so the line ends are exact and L_rec is void), its latent lines
+# pulled to the path_targets curves (path distillation), GAN, L_col and L_map as in full.
 variants:
   flow_pathdistill:
     lambda_path: 100.0
@@ -103,7 +105,7 @@ variants:
     model:
       kind: flow
       flow_transforms: 4
-      flow_bins: 8
+      flow_bins: 16
 # Path-distillation targets (config.PathTargetsParams; issue 11): shortest free of 64 random
 # joint-space Bezier curves for 6 x 9 region-to-region queries per training condition (9 rounds
 # instead of 3: ~4,100 targets, test success of the flow variant 24.5 -> 30.0 %, flow4 -> flow4t3).

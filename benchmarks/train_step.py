@@ -1,12 +1,19 @@
 """Training-step benchmark: samples per second per profile, as a fraction of the matmul rate.
 
-Run: ``.venv/bin/python benchmarks/train_step.py [--profiles tiny,cpu,paper] [--threads 1]``.
+Run: ``.venv/bin/python benchmarks/train_step.py [--profiles tiny,cpu,paper,flow_pathdistill]
+[--threads 1]``.
 Prints a table and writes ``benchmarks/results/train_step.json``. Each profile's model and train
 params (``params.yaml`` with ``profiles/<name>.yaml`` overlaid; ``cpu`` is params.yaml itself) run
 real ``train.train_step`` calls on synthetic labelled postures (no dataset needed). FLOPs per step
 are counted by ``torch.utils.flop_counter`` on one step; the machine's float32 rate is measured in
 the same run with a large ``torch.mm`` on the same thread count. Samples = free postures per
 step (``train.batch_size``; each step also sees as many colliding postures and codes).
+
+A name from ``variants`` in params.yaml (``flow_pathdistill``) is the cpu profile with that
+variant's overrides, with synthetic path targets where it distils paths. For a flow variant the
+same process also times its baseline, ``<name>/separate``: the G/E step with one network call per
+loss term (the trunks' way, which batch norm needs) instead of one call on their concatenation;
+``speedup`` is the ratio of the two steps/s.
 """
 
 from __future__ import annotations
@@ -19,7 +26,14 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from latentcgan.config import ModelParams, TrainParams, from_mapping, load_raw, merge
+from latentcgan.config import (
+    ModelParams,
+    TrainParams,
+    from_mapping,
+    load_raw,
+    load_variants,
+    merge,
+)
 from latentcgan.files import write_json
 from latentcgan.learning import train as T
 from latentcgan.world.conditions import conditions
@@ -47,8 +61,31 @@ def synthetic_dataset(n: int = 4000, seed: int = 0) -> Dataset:
     )
 
 
+def synthetic_path_targets(n: int = 2000, points: int = 17, seed: int = 0) -> dict:
+    """Random start/goal pairs on the training conditions with straight joint-space targets."""
+    from latentcgan.world.scene import unscale_joints
+
+    rng = np.random.default_rng(seed)
+    index = np.array([g.index for g in conditions("train")])
+    a, b = rng.random((n, 6)), rng.random((n, 6))
+    t = np.linspace(0.0, 1.0, points)[None, :, None]
+    return {
+        "condition_index": rng.choice(index, n),
+        "start": unscale_joints(a),
+        "goal": unscale_joints(b),
+        "targets": unscale_joints(a[:, None] + t * (b - a)[:, None]),
+    }
+
+
 def profile_params(name: str) -> tuple[ModelParams, TrainParams]:
     raw = load_raw()
+    variants = load_variants()
+    model = from_mapping(ModelParams, "model", raw["model"])
+    train = from_mapping(TrainParams, "train", raw["train"])
+    if name in variants:
+        return T.variant_model_params(model, name, variants), T.variant_params(
+            train, name, variants
+        )
     if name != "cpu":
         raw = merge(raw, load_raw(f"profiles/{name}.yaml"))
     return from_mapping(ModelParams, "model", raw["model"]), from_mapping(
@@ -67,8 +104,20 @@ def matmul_gflops(n: int = 2048, repeats: int = 5) -> float:
     return 2 * n**3 / best / 1e9
 
 
-def bench(name: str, data: T.TrainingData) -> dict:
+def bench(name: str, data: T.TrainingData, separate: bool = False) -> dict:
+    """One profile's (or variant's) step rate; ``separate``: with one network call per loss
+    term (``train._together`` off), the baseline of a flow's single concatenated call."""
     model_params, params = profile_params(name)
+    together = T._together
+    if separate:
+        T._together = lambda net: False
+    try:
+        return _bench(name + ("/separate" if separate else ""), model_params, params, data)
+    finally:
+        T._together = together
+
+
+def _bench(name: str, model_params: ModelParams, params: TrainParams, data) -> dict:
     state = T.init_state(model_params, params)
     for m in state.modules().values():
         m.train()
@@ -87,6 +136,7 @@ def bench(name: str, data: T.TrainingData) -> dict:
         "profile": name,
         "batch_size": params.batch_size,
         "conditions_per_batch": params.conditions_per_batch,
+        "kind": model_params.kind,
         "trunk": list(model_params.trunk),
         "step_ms_best": best * 1e3,
         "steps_per_second": 1 / best,
@@ -103,19 +153,30 @@ def main() -> None:
     parser.add_argument("--out", default="benchmarks/results/train_step.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    data = T.prepare_data(synthetic_dataset(), np.random.default_rng(0).random((495, 60, 80)))
+    depth = np.random.default_rng(0).random((495, 60, 80))
+    data = T.prepare_data(synthetic_dataset(), depth, synthetic_path_targets())
     peak = matmul_gflops()
-    rows = [bench(p, data) for p in args.profiles.split(",")]
+    rows = []
+    for p in args.profiles.split(","):
+        rows.append(bench(p, data))
+        if profile_params(p)[0].kind == "flow":
+            rows.append(bench(p, data, separate=True))
+            rows[-2]["speedup"] = rows[-2]["steps_per_second"] / rows[-1]["steps_per_second"]
     for r in rows:
         r["fraction_of_matmul"] = r["achieved_gflops"] / peak
     print(f"float32 torch.mm 2048^2, {args.threads} thread(s): {peak:.1f} GFLOP/s")
-    print("| profile | batch | step ms (best) | samples/s | GFLOP/step | GFLOP/s | of matmul |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| profile | batch | step ms (best) | steps/s | samples/s | GFLOP/step | GFLOP/s "
+        "| of matmul | speedup |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
+        speedup = f"{r['speedup']:.2f}x" if "speedup" in r else ""
         print(
             f"| {r['profile']} | {r['batch_size']} | {r['step_ms_best']:.1f} | "
-            f"{r['samples_per_second']:.0f} | {r['gflop_per_step']:.3f} | "
-            f"{r['achieved_gflops']:.2f} | {r['fraction_of_matmul']:.1%} |"
+            f"{r['steps_per_second']:.2f} | {r['samples_per_second']:.0f} | "
+            f"{r['gflop_per_step']:.3f} | {r['achieved_gflops']:.2f} | "
+            f"{r['fraction_of_matmul']:.1%} | {speedup} |"
         )
     write_json(
         args.out,

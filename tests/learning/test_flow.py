@@ -108,3 +108,21 @@ def test_variants_may_override_model_keys(tmp_path):
     f.write_text("train: {steps: 10}\nvariants:\n  x: {model: 3}\n")
     with pytest.raises(InputError, match="variants.x.model"):
         load_variants(f)
+
+
+def test_one_call_on_concatenated_inputs_equals_separate_calls_for_the_flow_only():
+    g, e, _ = _perturbed()
+    depth = torch.rand(3, 1, 60, 80, generator=torch.Generator().manual_seed(4))
+    gen = torch.Generator().manual_seed(5)
+    calls = [(torch.rand(n, 6, generator=gen), torch.arange(n) % 3) for n in (5, 9, 2)]
+    with torch.no_grad():
+        for net in (g, e):
+            gates = net.condition_features(depth)
+            together = T._evaluate(net, calls, gates)
+            assert [len(t) for t in together] == [5, 9, 2]
+            for (x, i), t in zip(calls, together, strict=True):
+                assert torch.allclose(t, net.forward_features(x, gates, i), atol=1e-6)
+    assert T._together(g) and T._together(e)
+    # the trunks' batch norm gives each call its own statistics: they are never concatenated
+    trunks = build_networks(dataclasses.replace(FLOW, kind="mlp", trunk=(8,) * 7), 0)
+    assert not any(T._together(net) for net in trunks)

@@ -16,6 +16,12 @@ its params diff against its baseline commit, wall time, steps/s, the quick quali
 (a)–(d) of ``metrics/train/full.json`` and the Table 1 test figure of
 ``metrics/evaluate/full.json``. The table of the earlier runner (E00–E12, issue 3) is kept
 below it, marked as such.
+
+``--default-run VARIANT`` adds the workspace's own run of a variant (``make repro``: its
+``metrics/train|evaluate|timings/train/<variant>.json``) as one more row, params diff = the
+variant's overrides in ``params.yaml`` (e.g. the default flow run beside its shorter
+experiments). A registry row with a ``"curve": "<label>"`` (set by hand, like the notes) is a
+point of that configuration's scaling curve in the figure, beside the trunks' (E04) curve.
 """
 
 from __future__ import annotations
@@ -92,30 +98,59 @@ def parse_exp_show(entries: list[dict]) -> list[dict]:
                     for k, v in sorted(params.items())
                     if base_params.get(k) != v and k not in IGNORED
                 }
-                times = _file(data, "metrics", TRAIN_TIMES)
-                test = (_file(data, "metrics", EVALUATE).get("splits") or {}).get("test") or {}
-                q = train.get("quality_test") or {}
+                files = [_file(data, "metrics", f) for f in (TRAIN, TRAIN_TIMES, EVALUATE)]
                 rows.append(
-                    {
-                        "name": rev.get("name") or rev.get("rev", "")[:7],
-                        "rev": rev.get("rev"),
-                        "baseline": base.get("rev"),
-                        "source": "dvc exp",
-                        "params": diff,
-                        "steps": train.get("steps"),
-                        "minutes": (times.get("seconds") or train.get("seconds") or 0) / 60,
-                        "steps_per_second": times.get("steps_per_second"),
-                        "a_generated_any_pct": _pct(q.get("a/generated_any")),
-                        "b_median_cm": q.get("b/median_cm"),
-                        "b_under_5cm_pct": _pct(q.get("b/under_5cm")),
-                        "c_success_pct": _pct(q.get("c/success")),
-                        "d_line_colliding": q.get("d/line_colliding_fraction"),
-                        "test_success_pct": test.get("success_pct"),
-                        "test_collision_free_pct": test.get("collision_free_pct"),
-                        "test_reached_pct": test.get("reached_pct"),
-                    }
-                )
+                    _row(rev.get("name") or rev.get("rev", "")[:7], rev.get("rev"),
+                         base.get("rev"), "dvc exp", diff, files)
+                )  # fmt: skip
     return rows
+
+
+def _row(name: str, rev: str, baseline: str | None, source: str, params: dict, files) -> dict:
+    """A registry row from an experiment's (or run's) train metrics, train timings and
+    evaluate metrics ``files``."""
+    train, times, evaluate = files
+    test = (evaluate.get("splits") or {}).get("test") or {}
+    q = train.get("quality_test") or {}
+    return {
+        "name": name,
+        "rev": rev,
+        "baseline": baseline,
+        "source": source,
+        "params": params,
+        "steps": train.get("steps"),
+        "minutes": (times.get("seconds") or train.get("seconds") or 0) / 60,
+        "steps_per_second": times.get("steps_per_second"),
+        "a_generated_any_pct": _pct(q.get("a/generated_any")),
+        "b_median_cm": q.get("b/median_cm"),
+        "b_under_5cm_pct": _pct(q.get("b/under_5cm")),
+        "c_success_pct": _pct(q.get("c/success")),
+        "d_line_colliding": q.get("d/line_colliding_fraction"),
+        "test_success_pct": test.get("success_pct"),
+        "test_collision_free_pct": test.get("collision_free_pct"),
+        "test_reached_pct": test.get("reached_pct"),
+    }
+
+
+def default_run_row(variant: str, name: str, commit: str) -> dict:
+    """The workspace's ``make repro`` run of ``variant`` as a registry row (rev
+    ``default-run:<variant>:<commit>``, so a later run of another commit adds its own)."""
+    from latentcgan.config import load_variants
+    from latentcgan.errors import InputError
+
+    variants = load_variants()
+    paths = [f"metrics/train/{variant}.json", f"metrics/timings/train/{variant}.json",
+             f"metrics/evaluate/{variant}.json"]  # fmt: skip
+    missing = [p for p in paths if not Path(p).is_file()]
+    if missing:
+        raise InputError(f"--default-run {variant}: missing {', '.join(missing)} (run make repro)")
+    overrides = dict(variants.get(variant) or {})
+    model = overrides.pop("model", None) or {}
+    params = {**{f"train.{k}": v for k, v in overrides.items()},
+              **{f"model.{k}": v for k, v in model.items()}}  # fmt: skip
+    files = [json.loads(Path(p).read_text()) for p in paths]
+    rev = f"default-run:{variant}:{commit}"
+    return _row(name, rev, commit, "make repro", dict(sorted(params.items())), files)
 
 
 def _pct(x) -> float | None:
@@ -169,12 +204,16 @@ def render(rows: list[dict], figure: Path | None) -> str:
         )
     if not rows:
         out.append("| (none yet) | | | | | | | | | | | |")
+    curved = sorted((r for r in rows if r.get("curve")), key=lambda r: (r["curve"], r["steps"]))
     out += [
         "",
         "## The scaling curve",
         "",
-        "The committed configuration (E04) at growing step counts: rows of the earlier runner "
-        "below and every registry row whose only params change is `train.steps`.",
+        "The trunks' configuration (E04) at growing step counts: rows of the earlier runner "
+        "below and every registry row whose only params change is `train.steps`; and the "
+        "configurations of the registry rows marked with a `curve` label: "
+        + ("; ".join(f"{r['curve']}: {r['name']} ({r['steps']} steps)" for r in curved) or "none")
+        + ".",
         "",
     ]
     if figure is not None:
@@ -197,6 +236,19 @@ def render(rows: list[dict], figure: Path | None) -> str:
             f"{c:.1f} | {d:.3f} | {t1s} |"
         )
     return "\n".join(out) + "\n"
+
+
+def curve_points(rows: list[dict]) -> dict[str, list[tuple]]:
+    """{label: [(steps, minutes, (c) %, (d), Table 1 test %), ...]} of the registry rows marked
+    ``"curve": label`` (by hand, like the notes): one configuration at growing step counts."""
+    out: dict[str, list[tuple]] = {}
+    for r in rows:
+        if r.get("curve") and r["c_success_pct"] is not None:
+            out.setdefault(r["curve"], []).append(
+                (r["steps"], r["minutes"], r["c_success_pct"], r["d_line_colliding"],
+                 r["test_success_pct"])
+            )  # fmt: skip
+    return {k: sorted(v) for k, v in sorted(out.items())}
 
 
 def scaling_points(rows: list[dict]) -> list[tuple[int, float | None, float, float, float | None]]:
@@ -223,26 +275,47 @@ def plot_scaling(rows: list[dict], path: Path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    pts = scaling_points(rows)
-    if not pts:
+    curves = {"trunks (E04)": scaling_points(rows), **curve_points(rows)}
+    if not any(curves.values()):
         return None
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, xi, label in ((axes[0], 0, "training steps"), (axes[1], 1, "wall time (min)")):
-        xs = [p[xi] for p in pts if p[xi] is not None]
-        sel = [p for p in pts if p[xi] is not None]
-        ax.plot(xs, [p[2] for p in sel], "o-", label="(c) quick straight-line success %")
-        ax.plot(xs, [p[4] if p[4] is not None else float("nan") for p in sel], "s-",
-                label="Table 1 test success %")  # fmt: skip
-        ax.plot(xs, [100 * p[3] for p in sel], "^--", label="(d) colliding along lines × 100")
+        ticks = set()
+        for (name, series), colour in zip(
+            curves.items(), "C0 C3 C2 C1 C4 C5".split(), strict=False
+        ):
+            sel = [p for p in series if p[xi] is not None]
+            if not sel:
+                continue
+            xs = [p[xi] for p in sel]
+            ticks.update(xs)
+            ax.plot(
+                xs,
+                [p[2] for p in sel],
+                "o-",
+                color=colour,
+                alpha=0.6,
+                label=f"{name}: (c) quick straight-line success %",
+            )
+            ax.plot(
+                xs,
+                [p[4] if p[4] is not None else float("nan") for p in sel],
+                "s-",
+                color=colour,
+                label=f"{name}: Table 1 test success %",
+            )
+            ax.plot(xs, [100 * p[3] for p in sel], "^--", color=colour, alpha=0.4,
+                    label=f"{name}: (d) colliding along lines × 100")  # fmt: skip
         ax.axhline(40, color="grey", lw=0.8, ls=":", label="issue 11 target (40 %)")
         ax.set_xscale("log")
         ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_xticks(sorted(set(xs)))
+        ax.set_xticks(sorted(ticks))
+        ax.tick_params(axis="x", labelrotation=45)
         ax.set_xlabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("E04 configuration against training budget (2-core CPU)")
+    fig.suptitle("Two configurations against training budget (2-core CPU)")
     fig.tight_layout()
     return save_png(fig, path)
 
@@ -265,10 +338,23 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--dvc", default="dvc", help="dvc executable")
     ap.add_argument("--no-collect", action="store_true", help="only re-render from the registry")
+    ap.add_argument(
+        "--default-run",
+        metavar="VARIANT",
+        help="also add the workspace's make-repro run of this variant (its metrics files) as a "
+        "row, named --name, baseline the current commit (HEAD)",
+    )
+    ap.add_argument("--name", help="the --default-run row's name (default: default-<variant>)")
     args = ap.parse_args(argv)
     registry = json.loads(REGISTRY.read_text()) if REGISTRY.is_file() else []
     if not args.no_collect:
         registry = merge(registry, parse_exp_show(exp_show(args.dvc)))
+    if args.default_run:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], check=True, capture_output=True, text=True
+        ).stdout.strip()
+        name = args.name or f"default-{args.default_run}"
+        registry = merge(registry, [default_run_row(args.default_run, name, head)])
     write_json(REGISTRY, registry)
     fig = plot_scaling(registry, FIGURE)
     write_text(REPORT, render(registry, fig))

@@ -170,6 +170,9 @@ class FlowGenerator(nn.Module):
 
     #: spline (co)domain of zuko's MonotonicRQSTransform; the cube [0, 1] is mapped onto it
     BOUND = 5.0
+    #: forward_features treats its samples independently (no batch norm after the condition
+    #: branch), so one call on concatenated inputs equals separate calls (train._evaluate)
+    independent_samples = True
 
     def __init__(self, params: ModelParams):
         super().__init__()
@@ -224,6 +227,8 @@ class FlowEncoder(nn.Module):
     """Extension (``model.kind: flow``): E = G^-1 exactly, with G's weights. It holds the
     generator without registering it, so E has no parameters or state of its own (the
     optimiser, the checkpoint and ``.to`` see the weights once, through G)."""
+
+    independent_samples = True  # (see FlowGenerator)
 
     def __init__(self, generator: FlowGenerator):
         super().__init__()

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 from tqdm import tqdm
 
 from latentcgan.config import ModelParams, TrainParams, from_mapping, to_dict
@@ -388,6 +389,23 @@ def warmup(params: TrainParams, step: int) -> float:
     return min(1.0, step / params.col_warmup_steps)
 
 
+def _together(net: nn.Module) -> bool:
+    """Whether ``net.forward_features`` treats the samples of a call independently (a flow's
+    ``independent_samples``), so that one call on the concatenated inputs equals separate calls;
+    batch norm in the trunks makes each call's statistics its own, so their calls stay apart."""
+    return getattr(net, "independent_samples", False)
+
+
+def _evaluate(net: nn.Module, calls, gates) -> list[torch.Tensor]:
+    """``net.forward_features(x, gates, index)`` for each ``(x, index)`` of ``calls``, as one
+    call on their concatenation (for a net that passes ``_together``; ~1.4x faster for a flow,
+    whose per-call overhead dominates)."""
+    xs, idxs = zip(*calls, strict=True)
+    return list(
+        net.forward_features(torch.cat(xs), gates, torch.cat(idxs)).split([len(x) for x in xs])
+    )
+
+
 def train_step(
     state: TrainState,
     batch: Batch,
@@ -468,12 +486,27 @@ def train_step(
     gates_g = g.condition_features(batch.depth)
     with torch.no_grad():
         gates_d = d.condition_features(batch.depth)
-    fake = g.forward_features(z, gates_g, idx)  # (B, 6)
+    lam_map = lambda_map_at(params, state.step)
+    use_path = params.lambda_path > 0 and batch.path_target is not None and len(batch.path_index)
+    pre = {}  # a flow's G outputs of this step from one call (the trunks: one call each, below)
+    if params.lambda_rec == 0 and _together(g) and _together(e):
+        calls = {"fake": (z, idx)}
+        if lam_map > 0:
+            calls["map"] = (batch.x_free, idx)
+        if use_path:
+            points, pidx = batch.path_target.shape[1], batch.path_index
+            z_s, z_g = _evaluate(e, [(batch.path_start, pidx), (batch.path_goal, pidx)], gates_e)
+            t = torch.linspace(0.0, 1.0, points, device=z_s.device)[None, :, None]
+            z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
+            calls["line"] = (z_line, pidx.repeat_interleave(points))
+        pre = dict(zip(calls, _evaluate(g, list(calls.values()), gates_g), strict=True))
+    fake = pre["fake"] if pre else g.forward_features(z, gates_g, idx)  # (B, 6)
     l_gan, m = losses.generator_gan_loss(
         d.forward_features(fake, gates_d, idx)[:, 0], params.gan_loss
     )
     metrics.update(m)
     total = params.lambda_gan * ramp * l_gan
+    z_free = None
     if params.lambda_rec > 0:
         z_free = e.forward_features(batch.x_free, gates_e, idx)
         x_rec = g.forward_features(z_free, gates_g, idx)
@@ -483,24 +516,23 @@ def train_step(
         )
         metrics.update(m)
         total = total + params.lambda_rec * l_rec
-    else:  # (a flow's E = G^-1: nothing to reconstruct; the codes only for the metric below)
-        with torch.no_grad():
-            z_free = e.forward_features(batch.x_free, gates_e, idx)
-    lam_map = lambda_map_at(params, state.step)
+    # (else a flow's E = G^-1: nothing to reconstruct)
     if lam_map > 0:
-        l_map, m = losses.map_loss(
-            batch.x_free, g.forward_features(batch.x_free, gates_g, idx), near_ok
-        )
+        x_map = pre["map"] if pre else g.forward_features(batch.x_free, gates_g, idx)
+        l_map, m = losses.map_loss(batch.x_free, x_map, near_ok)
         metrics.update(m)
         total = total + lam_map * l_map
-    if params.lambda_path > 0 and batch.path_target is not None and len(batch.path_index):
+    if use_path:
         m, points = batch.path_target.shape[:2]
-        pidx = batch.path_index
-        z_s = e.forward_features(batch.path_start, gates_e, pidx)
-        z_g = e.forward_features(batch.path_goal, gates_e, pidx)
-        t = torch.linspace(0.0, 1.0, points, device=z_s.device)[None, :, None]
-        z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
-        theta_line = g.forward_features(z_line, gates_g, pidx.repeat_interleave(points))
+        if pre:
+            theta_line = pre["line"]
+        else:
+            pidx = batch.path_index
+            z_s = e.forward_features(batch.path_start, gates_e, pidx)
+            z_g = e.forward_features(batch.path_goal, gates_e, pidx)
+            t = torch.linspace(0.0, 1.0, points, device=z_s.device)[None, :, None]
+            z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
+            theta_line = g.forward_features(z_line, gates_g, pidx.repeat_interleave(points))
         w = torch.ones(points, device=z_s.device)
         w[0] = w[-1] = params.path_end_weight
         l_path, m_path = losses.path_loss(theta_line.reshape(m, points, 6), batch.path_target, w)
@@ -534,9 +566,10 @@ def train_step(
     state.opt_ge.step()
     metrics["loss/ge_total"] = float(total.detach())
     metrics["train/lambda_map"] = lam_map
-    metrics["train/encoder_code_min_face_distance"] = float(
-        torch.minimum(z_free, 1 - z_free).detach().min(dim=1).values.median()
-    )
+    if z_free is not None:
+        metrics["train/encoder_code_min_face_distance"] = float(
+            torch.minimum(z_free, 1 - z_free).detach().min(dim=1).values.median()
+        )
     if state.hard is not None and state.step % params.hardneg_every == 0:
         if data is None or mining_scene is None:
             raise ValueError("hard negatives need train_step(..., data=, mining_scene=)")

@@ -1,0 +1,79 @@
+"""The experiment registry (latentcgan.experiments.sweeps): rows from `dvc exp show --json`,
+rows from the workspace's own run, notes kept on merge, the scaling figure's curves."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from latentcgan.errors import InputError
+from latentcgan.experiments import sweeps as S
+
+ROOT = Path(__file__).resolve().parents[2]
+TRAIN = {"steps": 3000, "quality_test": {"a/generated_any": 0.01, "b/median_cm": 0.0,
+         "b/under_5cm": 1.0, "c/success": 0.25, "d/line_colliding_fraction": 0.2}}  # fmt: skip
+TIMES = {"seconds": 600.0, "steps_per_second": 5.0}
+EVALUATE = {"splits": {"test": {"success_pct": 21.0, "collision_free_pct": 22.0,
+                                "reached_pct": 95.0}}}  # fmt: skip
+
+
+def _exp_show():
+    def files(params, metrics):
+        return {"params": {"params.yaml": {"data": params}},
+                "metrics": {k: {"data": v} for k, v in metrics.items()}}  # fmt: skip
+
+    base = {"train": {"steps": 6000, "threads": 1}, "model": {"kind": "mlp"}}
+    exp = {"train": {"steps": 3000, "threads": 2}, "model": {"kind": "flow"}}
+    metrics = {S.TRAIN: TRAIN, S.TRAIN_TIMES: TIMES, S.EVALUATE: EVALUATE}
+    return [
+        {
+            "rev": "b" * 40,
+            "data": files(base, {}),
+            "experiments": [
+                {"revs": [{"rev": "e" * 40, "name": "short", "data": files(exp, metrics)}]},
+                {"revs": [{"rev": "f" * 40, "name": "failed", "data": files(exp, {})}]},
+            ],
+        }
+    ]
+
+
+def test_rows_from_exp_show_have_the_params_diff_and_the_figures():
+    (row,) = S.parse_exp_show(_exp_show())  # the failed run (no metrics) is skipped
+    assert row["name"] == "short" and row["baseline"] == "b" * 40 and row["source"] == "dvc exp"
+    assert row["params"] == {"model.kind": "flow", "train.steps": 3000}  # threads ignored
+    assert row["minutes"] == 10.0 and row["steps_per_second"] == 5.0
+    assert row["c_success_pct"] == 25.0 and row["test_success_pct"] == 21.0
+
+
+def test_merge_replaces_a_rerun_and_keeps_its_hand_written_note():
+    (row,) = S.parse_exp_show(_exp_show())
+    registry = [{**row, "test_success_pct": 1.0, "note": "hypothesis and verdict"}]
+    (merged,) = S.merge(registry, [row])
+    assert merged["test_success_pct"] == 21.0 and merged["note"] == "hypothesis and verdict"
+
+
+def test_the_default_run_row_reads_the_workspace_metrics(tmp_path, monkeypatch):
+    shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError, match="missing metrics/train/flow_pathdistill.json"):
+        S.default_run_row("flow_pathdistill", "default", "c" * 40)
+    for path, data in (("metrics/train", TRAIN), ("metrics/timings/train", TIMES),
+                       ("metrics/evaluate", EVALUATE)):  # fmt: skip
+        (tmp_path / path).mkdir(parents=True)
+        (tmp_path / path / "flow_pathdistill.json").write_text(json.dumps(data))
+    row = S.default_run_row("flow_pathdistill", "default", "c" * 40)
+    assert row["rev"] == "default-run:flow_pathdistill:" + "c" * 40
+    assert row["params"]["model.kind"] == "flow" and row["params"]["train.lambda_rec"] == 0.0
+    assert row["source"] == "make repro" and row["test_success_pct"] == 21.0
+
+
+def test_rows_with_a_curve_label_make_their_own_scaling_curve(tmp_path):
+    (row,) = S.parse_exp_show(_exp_show())
+    longer = {**row, "rev": "x", "name": "long", "steps": 12000, "minutes": 40.0}
+    rows = [{**row, "curve": "flow"}, {**longer, "curve": "flow"}, {**row, "rev": "y"}]
+    points = S.curve_points(rows)
+    assert list(points) == ["flow"] and [p[0] for p in points["flow"]] == [3000, 12000]
+    text = S.render(rows, None)
+    assert "flow: short (3000 steps); flow: long (12000 steps)" in text
+    assert S.plot_scaling(rows, tmp_path / "scaling.png").is_file()
