@@ -129,6 +129,54 @@ stages:
             cache: false
         - metrics/timings/evaluate/${item}.json:
             cache: false
+  curves:
+    # Issue 11: Table 1's K columns, the first free of the line and K - 1 latent Bezier curves
+    foreach: [full, no_map, no_col, flow_pathdistill]
+    do:
+      cmd: PYTHONPATH=src python pipeline/curves.py ${item}
+      deps:
+        - pipeline/curves.py
+        - src/latentcgan/experiments/curves.py
+        - src/latentcgan/experiments/evaluation.py
+        - src/latentcgan/planning/bezier.py
+        - src/latentcgan/planning/latent.py
+        - src/latentcgan/learning/models.py
+        - src/latentcgan/world/queries.py
+        - src/latentcgan/world/scene.py
+        - src/latentcgan/world/conditions.py
+        - data/queries.npz
+        - data/conditions.npz
+        - models/${item}/model.pt
+      params:
+        - curves
+        - evaluate.success_threshold
+      metrics:
+        - metrics/curves/${item}.json:
+            cache: false
+        - metrics/timings/curves/${item}.json:
+            cache: false
+  curves_joint:
+    # the same in the scaled joint space (G = E = identity): no model
+    cmd: PYTHONPATH=src python pipeline/curves.py joint_space
+    deps:
+      - pipeline/curves.py
+      - src/latentcgan/experiments/curves.py
+      - src/latentcgan/experiments/evaluation.py
+      - src/latentcgan/planning/bezier.py
+      - src/latentcgan/planning/latent.py
+      - src/latentcgan/world/queries.py
+      - src/latentcgan/world/scene.py
+      - src/latentcgan/world/conditions.py
+      - data/queries.npz
+      - data/conditions.npz
+    params:
+      - curves
+      - evaluate.success_threshold
+    metrics:
+      - metrics/curves/joint_space.json:
+          cache: false
+      - metrics/timings/curves/joint_space.json:
+          cache: false
   table1:
     cmd: PYTHONPATH=src python pipeline/table1.py
     deps:
@@ -136,6 +184,7 @@ stages:
       - src/latentcgan/experiments/evaluation.py
       # every variant's file (the extensions' too), as pipeline/table1.py reads them all
       - metrics/evaluate
+      - metrics/curves
     outs:
       - reports/table1.md:
           cache: false
@@ -260,6 +309,7 @@ stages:
       - metrics/collect.json
       - metrics/train
       - metrics/evaluate
+      - metrics/curves
       - metrics/optimize.json
       - metrics/timing.json
       - metrics/export.json

@@ -131,6 +131,16 @@ evaluate:
   wrong_condition: true
   rerun_episodes: 6
   threads: 1
+# Table 1's K columns (config.CurvesParams; issue 11): per test query the first free of the
+# straight latent line and K - 1 latent quadratic Bezier curves (seeded control points, nested K),
+# 200 postures each, Table 1's rule (evaluate.success_threshold); `curves_joint` the same in the
+# scaled joint space (G = E = identity). Worst case 64 x 200 postures decoded and checked per query.
+curves:
+  candidates: [16, 64]
+  seed: 0
+  steps: 200
+  chunk: 16
+  threads: 1
 # Latent optimisation (config.OptimizeParams). CPU budget ~4 min for 330 test paths x (4 objectives
 # + the D-logit collision run), one batch per run: 30 Adam iterations (paper: 500-2,500, GPU).
 optimize:

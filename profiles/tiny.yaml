@@ -28,6 +28,8 @@ path_targets:
   points: 5
 evaluate:
   rerun_episodes: 2
+curves:
+  steps: 40
 optimize:
   iterations: 20
   steps: 40

@@ -378,6 +378,41 @@ class EvaluateParams:
 
 
 @dataclass(frozen=True)
+class CurvesParams:
+    """Extension (issue 11): the ``curves`` stages, Table 1's K columns. Per test query the
+    first collision-free of K candidates (the straight latent line and K - 1 quadratic Bézier
+    curves through seeded control points), judged by Table 1's rule; the joint-space baseline
+    the same with G = E = identity. The reconstruction threshold: ``evaluate.success_threshold``."""
+
+    candidates: tuple[int, ...] = (16, 64)
+    """The K columns (each >= 1): the first K of the max(candidates) candidates, nested; K = 1
+    (the straight line, Table 1's Test column) is always reported too."""
+    seed: int = 0
+    """Seed of the control points (``latent.candidate_controls``), the same for every query."""
+    steps: int = 200
+    """Postures per candidate, every one checked (Table 1's rule, ``evaluate.steps``)."""
+    chunk: int = 16
+    """Candidates decoded and checked together (coarse postures first); the next chunk only
+    when none of these is free."""
+    threads: int = 1
+    """torch intra-op threads."""
+
+    def validate(self) -> None:
+        if not self.candidates or min(self.candidates) < 1:
+            raise InputError(
+                f"params key curves.candidates: expected a non-empty list of K >= 1, "
+                f"got {list(self.candidates)}"
+            )
+        if self.steps < 2:
+            raise InputError(f"params key curves.steps: expected >= 2, got {self.steps}")
+        if self.chunk < 1 or self.threads < 1:
+            raise InputError(
+                f"params keys curves.chunk, curves.threads: expected >= 1, "
+                f"got {self.chunk}, {self.threads}"
+            )
+
+
+@dataclass(frozen=True)
 class TrajectoryParams:
     """Time parameterisation (SPEC §5): TOPP-RA under the UR5e's limits, verified on samples."""
 

@@ -52,7 +52,10 @@ LABELS = {
     "full_pathdistill": "full + path distillation",
     "full_hardneg": "full + hard negatives",
     "flow_pathdistill": "flow G (E = G⁻¹) + path distillation",
+    "joint_space": "joint space (G = E = identity)",
 }
+#: The joint-space baseline's name in ``metrics/curves/`` (experiments/curves.py).
+JOINT_SPACE = "joint_space"
 
 
 def ordered_variants(names) -> list[str]:
@@ -110,6 +113,16 @@ def success_rule(
     return free and reached, free
 
 
+def reconstruction_errors(
+    scene: Scene, start: np.ndarray, goal: np.ndarray, first: np.ndarray, last: np.ndarray
+) -> tuple[float, float]:
+    """Flange position errors (m) of a generated path's ends ``first``, ``last`` (6,) against the
+    query's ``start`` and ``goal`` (the reconstruction half of the success rule)."""
+    flange = scene.flange_position(np.stack([start, goal, first, last]))
+    start_error = float(np.linalg.norm(flange[2] - flange[0]))
+    return start_error, float(np.linalg.norm(flange[3] - flange[1]))
+
+
 def plan_lines(
     model: LatentPlanner,
     starts: np.ndarray,
@@ -137,9 +150,7 @@ def judge_path(
 ) -> Episode:
     """Check one planned path in the scene's (true) condition and apply the success rule."""
     r = scene.check(joints)
-    flange = scene.flange_position(np.stack([start, goal, joints[0], joints[-1]]))
-    start_error = float(np.linalg.norm(flange[2] - flange[0]))
-    goal_error = float(np.linalg.norm(flange[3] - flange[1]))
+    start_error, goal_error = reconstruction_errors(scene, start, goal, joints[0], joints[-1])
     success, free = success_rule(r.collision, start_error, goal_error, params.success_threshold)
     dense = scene.path_is_free(joints, params.dense_max_step) if free else None
     return Episode(
@@ -458,9 +469,22 @@ def _paper(variant: str, split: str) -> str:
     return f"{pair[0]:.1f} ({pair[1]:.1f})" if pair else "–"
 
 
-def table1_markdown(metrics: dict[str, dict]) -> str:
-    """Markdown report from ``{variant: metrics}`` (missing variants are left out)."""
+def _at_k(curves: dict | None, k: int) -> str:
+    """Success % (collision-free %) at K candidates from a ``metrics/curves`` file, or –."""
+    cell = (curves or {}).get("at_k", {}).get(str(k))
+    if not cell or not curves.get("n"):
+        return "–"
+    return f"{cell['success_pct']:.1f} ({cell['collision_free_pct']:.1f})"
+
+
+def table1_markdown(metrics: dict[str, dict], curves: dict[str, dict] | None = None) -> str:
+    """Markdown report from ``{variant: metrics}`` (missing variants are left out) and, when
+    given, ``{variant or joint_space: metrics/curves}``: the Test K columns and the joint-space
+    row (without them the table has neither)."""
     variants = ordered_variants(metrics)
+    curves = curves or {}
+    ks = sorted({int(k) for c in curves.values() for k in c.get("at_k", {})} - {1})
+    k_head = "".join(f" Test K = {k} |" for k in ks)
     out = [
         "# Table 1: straight-line planning in the latent space",
         "",
@@ -470,15 +494,26 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
         "in the paper) grid conditions; this run: " + _counts(metrics, variants) + ".",
         "Generated from `metrics/evaluate/<variant>.json`.",
         "",
-        "| variant | Train (ours) | Train (paper) | Test (ours) | Test (paper) | Held-out (ours) |",
-        "|---|---|---|---|---|---|",
+        "| variant | Train (ours) | Train (paper) | Test (ours) | Test (paper) |"
+        + k_head
+        + " Held-out (ours) |",
+        "|---|---|---|---|---|" + "---|" * len(ks) + "---|",
     ]
     for v in variants:
         s = metrics[v]["splits"]
+        k_cells = "".join(f" {_at_k(curves.get(v), k)} |" for k in ks)
         out.append(
             f"| {variant_label(v)} | {_cell(s.get('train'))} | {_paper(v, 'train')} | "
-            f"{_cell(s.get('test'))} | {_paper(v, 'test')} | {_cell(s.get('unused'))} |"
+            f"{_cell(s.get('test'))} | {_paper(v, 'test')} |{k_cells} {_cell(s.get('unused'))} |"
         )
+    if JOINT_SPACE in curves:
+        k_cells = "".join(f" {_at_k(curves[JOINT_SPACE], k)} |" for k in ks)
+        out.append(
+            f"| {variant_label(JOINT_SPACE)} | – | – | {_at_k(curves[JOINT_SPACE], 1)} | – |"
+            f"{k_cells} – |"
+        )
+    if curves:
+        out += ["", *_curves_note(curves, ks)]
     out += [
         "",
         "## Details (test split)",
@@ -528,6 +563,39 @@ def table1_markdown(metrics: dict[str, dict]) -> str:
             f"{w.get('lost', '–')} / {w.get('gained', '–')} | {w['drop_points']:+.1f} | {paper} |"
         )
     return "\n".join(out) + "\n"
+
+
+def _curves_note(curves: dict[str, dict], ks: list[int]) -> list[str]:
+    """The sentence under Table 1 on the K columns, and the candidates' details table."""
+    p = next(iter(curves.values())).get("params", {})
+    seed, steps = p.get("seed", "?"), p.get("steps", "?")
+    cols = " / ".join(str(k) for k in ks) or "–"
+    out = [
+        f"Test K = {cols}: the same rule (success %, collision-free % in brackets) for the first",
+        "collision-free of K candidates: the straight line and K − 1 quadratic Bézier curves in",
+        "the latent space from E(start) through a control point to E(goal), control points",
+        f"uniform in [0, 1]^6 (seed {seed}, the same for every query; each K set the first K of",
+        f"the largest), each decoded by G at {steps} postures. Joint space: the same with",
+        "G = E = identity in scaled joints (the straight joint-space line in the Test column,",
+        "control points uniform in the joint ranges; exact ends). "
+        "Generated from `metrics/curves/<name>.json`.",
+        "",
+        "| variant | test queries | first free: line / a curve / none | "
+        "postures decoded per query, mean / max (worst case) |",
+        "|---|---|---|---|",
+    ]
+    names = [v for v in ordered_variants(set(curves) - {JOINT_SPACE})]
+    names += [JOINT_SPACE] if JOINT_SPACE in curves else []
+    for v in names:
+        c, w = curves[v], curves[v].get("work", {})
+        out.append(
+            f"| {variant_label(v)} | {c.get('n', '–')} | {c.get('first_free_line', '–')} / "
+            f"{c.get('first_free_curve', '–')} / {c.get('first_free_none', '–')} | "
+            f"{w.get('postures_decoded_per_query_mean', '–')} / "
+            f"{w.get('postures_decoded_per_query_max', '–')} "
+            f"({w.get('worst_case_postures_per_query', '–')}) |"
+        )
+    return out
 
 
 def _dense_step(metrics: dict, variants: list[str]) -> str:

@@ -412,6 +412,7 @@ def build_report(root: Path = Path(".")) -> str:
     collect = _load(metrics / "collect.json")
     train = _load_all(metrics / "train")
     evaluate = _load_all(metrics / "evaluate")
+    curves = _load_all(metrics / "curves")
     optimize = _load(metrics / "optimize.json")
     timing = _load(metrics / "timing.json")
     export = _load(metrics / "export.json")
@@ -440,7 +441,7 @@ def build_report(root: Path = Path(".")) -> str:
     if evaluate:
         from latentcgan.experiments.evaluation import table1_markdown
 
-        out += [_demote(table1_markdown(evaluate)), ""]
+        out += [_demote(table1_markdown(evaluate, curves)), ""]
         if figs["success"]:
             out += [f"![Table 1 as bars](figures/{figs['success'].name})", ""]
     else:
@@ -485,6 +486,7 @@ def timings_report(timing: dict | None, figures: dict) -> str:
     collect = _load(t / "collect.json") or {}
     train = _load_all(t / "train")
     evaluate = _load_all(t / "evaluate")
+    curves = _load_all(t / "curves")
     optimize = _load(t / "optimize.json") or {}
     export = _load(t / "export.json") or {}
     machine = (timing or {}).get("machine") or optimize.get("machine") or "not recorded"
@@ -508,6 +510,10 @@ def timings_report(timing: dict | None, figures: dict) -> str:
         total = (m.get("seconds") or {}).get("total")
         if total is not None:
             out.append(f"| evaluate@{v} | seconds | {total} |")
+    for v, m in curves.items():
+        total = (m.get("seconds") or {}).get("total")
+        if total is not None:
+            out.append(f"| curves {v} | seconds | {total} |")
     for name, row in sorted((optimize.get("rows") or {}).items()):
         if row.get("seconds") is not None:
             out.append(f"| optimize ({name}) | seconds, all paths | {row['seconds']:.1f} |")
