@@ -513,7 +513,8 @@ def timings_report(timing: dict | None, figures: dict) -> str:
     for v, m in curves.items():
         total = (m.get("seconds") or {}).get("total")
         if total is not None:
-            out.append(f"| curves {v} | seconds | {total} |")
+            stage = "curves_joint" if v == "joint_space" else f"curves@{v}"
+            out.append(f"| {stage} | seconds | {total} |")
     for name, row in sorted((optimize.get("rows") or {}).items()):
         if row.get("seconds") is not None:
             out.append(f"| optimize ({name}) | seconds, all paths | {row['seconds']:.1f} |")
