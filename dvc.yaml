@@ -150,6 +150,7 @@ stages:
       params:
         - curves
         - evaluate.success_threshold
+        - evaluate.dense_max_step
       metrics:
         - metrics/curves/${item}.json:
             cache: false
@@ -172,6 +173,7 @@ stages:
     params:
       - curves
       - evaluate.success_threshold
+      - evaluate.dense_max_step
     metrics:
       - metrics/curves/joint_space.json:
           cache: false

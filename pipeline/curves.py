@@ -24,6 +24,7 @@ def main(argv: list[str] | None = None) -> None:
             "Per test query of data/queries.npz, the first collision-free of the straight "
             "latent line and K - 1 latent quadratic Bezier curves (params.yaml `curves`; "
             "reconstruction threshold `evaluate.success_threshold`), and success at each K "
+            "(also densely free: `evaluate.dense_max_step`) "
             "-> metrics/curves/<name>.json."
         ),
     )
@@ -35,7 +36,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         params = load_section("curves", CurvesParams)
-        threshold = load_section("evaluate", EvaluateParams).success_threshold
+        evaluate = load_section("evaluate", EvaluateParams)
+        threshold, dense_step = evaluate.success_threshold, evaluate.dense_max_step
         torch.set_num_threads(params.threads)
         model = load_planner(args.name)
         queries = load_queries("data/queries.npz")
@@ -45,7 +47,9 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(2) from None
     total = int((queries.split == "test").sum())
     with tqdm(total=total, desc=f"curves {args.name}", unit="query") as bar:
-        metrics = evaluate_curves(model, queries, depth, params, threshold, Scene(), bar.update)
+        metrics = evaluate_curves(
+            model, queries, depth, params, threshold, Scene(), bar.update, dense_step
+        )
     metrics.update(name=args.name, model_step=getattr(model, "step", None))
     write_metrics(f"metrics/curves/{args.name}.json", metrics, ["seconds"])
 

@@ -220,3 +220,34 @@ def test_stage_rejects_an_unknown_variant_and_bad_params_and_writes_nothing(tmp_
     assert not (tmp_path / "metrics").exists()
     help_ = _stage(tmp_path, "--help")
     assert help_.returncode == 0 and "joint_space" in help_.stdout
+
+
+def test_the_dense_search_goes_past_a_candidate_that_tunnels_between_its_postures(nominal):
+    rng = np.random.default_rng(1)
+    tunnel = line = None
+    while tunnel is None or line is None:  # 3-posture paths, free at their postures
+        a, b = rng.uniform(JOINT_LOWER, JOINT_UPPER, (2, 6))
+        path = np.linspace(scale_joints(a), scale_joints(b), 3)
+        if nominal.collides(unscale_joints(path)).any():
+            continue
+        if nominal.path_is_free(unscale_joints(path), 0.01):
+            line = path if line is None else line
+        else:
+            tunnel = path if tunnel is None else tunnel
+    latent = np.stack([tunnel, line])
+    found = first_free(JointSpace(), nominal, DEPTH[0], latent, chunk=2)
+    assert found.index == 0 and found.dense_index is None  # the paper's rule takes the tunnel
+    found = first_free(JointSpace(), nominal, DEPTH[0], latent, chunk=2, dense_step=0.01)
+    assert found.index == 0 and found.dense_index == 1
+
+
+def test_dense_success_at_k_needs_the_dense_index_and_the_reconstruction():
+    def result(first, dense, error=0.0):
+        return QueryCurves(0, 0, first, error, 0.0, 1, 1, dense)
+
+    results = [result(0, 0), result(0, 5), result(2, None), result(1, 1, 0.06)]
+    m = summarize_curves(results, (4, 16), threshold=0.05, steps=50, dense=True)
+    assert [m["at_k"][k]["dense_success"] for k in ("1", "4", "16")] == [1, 1, 2]
+    assert [m["at_k"][k]["success"] for k in ("1", "4", "16")] == [2, 3, 3]
+    assert m["per_query"]["first_dense_free"] == [0, 5, None, 1]
+    assert "dense_success" not in summarize_curves(results, (4,), 0.05, 50)["at_k"]["4"]

@@ -100,6 +100,9 @@ class FirstFree:
 
     index: int | None
     """Lowest candidate index with no colliding posture; None when no candidate is free."""
+    dense_index: int | None
+    """Lowest candidate index also free under the dense check (no joint moving more than
+    ``dense_step`` between checked postures); None when none is, or when not asked for."""
     ends: np.ndarray
     """(2, 6) the generated ends G(z_s), G(z_g) (radians), the same for every candidate."""
     decoded: int
@@ -121,14 +124,17 @@ def first_free(
     latent: np.ndarray,
     chunk: int,
     coarse: int = COARSE,
+    dense_step: float | None = None,
 ) -> FirstFree:
     """The first candidate of ``latent`` (K, T, 6) whose T generated postures are all free in
-    the scene's condition (chunked, coarse waypoints first: see the module docstring)."""
+    the scene's condition (chunked, coarse waypoints first: see the module docstring); with
+    ``dense_step``, the search goes on past it to the first candidate also densely free (a
+    bent latent curve can take long joint steps between its T postures)."""
     k, t, _ = latent.shape
     head = np.unique(np.r_[np.arange(0, t, max(1, coarse)), t - 1])  # coarse waypoints
     rest = np.setdiff1d(np.arange(t), head)
     decoded = checked = 0
-    ends = None
+    ends = first = None
     for lo in range(0, k, chunk):
         part = latent[lo : lo + chunk]  # (C, T, 6)
         theta = _decode(model, part[:, head], depth)  # (C, H, 6)
@@ -140,17 +146,22 @@ def first_free(
         alive = np.flatnonzero(~hit)
         if not len(alive):
             continue
-        if not len(rest):  # every waypoint was a coarse one
-            return FirstFree(lo + int(alive[0]), ends, decoded, checked)
         for b in range(0, len(alive), SURVIVOR_BATCH):
             batch = alive[b : b + SURVIVOR_BATCH]
-            theta = _decode(model, part[batch][:, rest], depth)  # (B, R, 6)
-            decoded += theta.size // 6
+            fine = _decode(model, part[batch][:, rest], depth) if len(rest) else None
+            decoded += 0 if fine is None else fine.size // 6
             for i, a in enumerate(batch):
                 checked += len(rest)
-                if not scene.collides(theta[i]).any():
-                    return FirstFree(lo + int(a), ends, decoded, checked)
-    return FirstFree(None, ends, decoded, checked)
+                if fine is not None and scene.collides(fine[i]).any():
+                    continue
+                first = lo + int(a) if first is None else first
+                if dense_step is None:
+                    return FirstFree(first, None, ends, decoded, checked)
+                path = np.empty((t, 6))
+                path[head], path[rest] = theta[a], fine[i] if fine is not None else path[rest]
+                if scene.path_is_free(path, dense_step):
+                    return FirstFree(first, lo + int(a), ends, decoded, checked)
+    return FirstFree(first, None, ends, decoded, checked)
 
 
 @dataclass(frozen=True)
@@ -164,6 +175,7 @@ class QueryCurves:
     goal_error: float
     decoded: int
     checked: int
+    first_dense_free: int | None = None  # also free under the dense check (when asked for)
 
 
 def query_curves(
@@ -173,10 +185,11 @@ def query_curves(
     depth: np.ndarray,
     params: CurvesParams,
     progress: Callable[[int], object] | None = None,
+    dense_step: float | None = None,
 ) -> list[QueryCurves]:
-    """First free of the max(params.candidates) candidates for every query of ``queries``;
-    ``depth[i]`` is the image of grid condition i. One E call per condition; ``progress(1)``
-    after each query."""
+    """First free of the max(params.candidates) candidates for every query of ``queries``
+    (and, with ``dense_step``, the first densely free one); ``depth[i]`` is the image of grid
+    condition i. One E call per condition; ``progress(1)`` after each query."""
     controls = candidate_controls(max(params.candidates), params.seed)
     out: list[QueryCurves] = []
     order = np.arange(len(queries))
@@ -187,7 +200,7 @@ def query_curves(
         z = np.asarray(model.encode(ends, depth[ci]))  # (2Q, 6)
         for n, row in enumerate(rows):
             latent = candidate_paths(z[n], z[len(rows) + n], controls, params.steps)
-            found = first_free(model, scene, depth[ci], latent, params.chunk)
+            found = first_free(model, scene, depth[ci], latent, params.chunk, dense_step=dense_step)
             start_error, goal_error = reconstruction_errors(
                 scene, queries.start[row], queries.goal[row], *found.ends
             )
@@ -200,6 +213,7 @@ def query_curves(
                     goal_error,
                     found.decoded,
                     found.checked,
+                    found.dense_index,
                 )
             )
             if progress is not None:
@@ -211,9 +225,12 @@ def _pct(count: int, n: int) -> float | None:
     return round(100.0 * count / n, 1) if n else None
 
 
-def summarize_curves(results: list[QueryCurves], candidates, threshold: float, steps: int) -> dict:
-    """Success and collision-free counts at K = 1 and each K of ``candidates``, the per-query
-    first free index, and the work done (postures decoded and checked per query)."""
+def summarize_curves(
+    results: list[QueryCurves], candidates, threshold: float, steps: int, dense: bool = False
+) -> dict:
+    """Success and collision-free counts at K = 1 and each K of ``candidates`` (``dense``: also
+    the successes densely free, from ``first_dense_free``), the per-query first free index, and
+    the work done (postures decoded and checked per query)."""
     n = len(results)
     at_k = {}
     for k in sorted({1, *candidates}):
@@ -234,6 +251,14 @@ def summarize_curves(results: list[QueryCurves], candidates, threshold: float, s
             "collision_free": free,
             "collision_free_pct": _pct(free, n),
         }
+        if dense:
+            ok = sum(
+                r.first_dense_free is not None
+                and r.first_dense_free < k
+                and max(r.start_error, r.goal_error) < threshold
+                for r in results
+            )
+            at_k[str(k)].update(dense_success=ok, dense_success_pct=_pct(ok, n))
     reached = [r.start_error < threshold and r.goal_error < threshold for r in results]
     decoded = np.array([r.decoded for r in results])
     checked = np.array([r.checked for r in results])
@@ -259,6 +284,7 @@ def summarize_curves(results: list[QueryCurves], candidates, threshold: float, s
             "query": [r.query for r in results],
             "condition_index": [r.condition_index for r in results],
             "first_free": first,
+            **({"first_dense_free": [r.first_dense_free for r in results]} if dense else {}),
             "reached": reached,
         },
     }
@@ -272,17 +298,21 @@ def evaluate_curves(
     threshold: float,
     scene: Scene | None = None,
     progress: Callable[[int], object] | None = None,
+    dense_step: float | None = None,
 ) -> dict:
     """The metrics of ``metrics/curves/<name>.json`` on the test split of ``queries``
-    (``per_query.query``: rows of ``queries``); ``seconds`` is wall clock."""
+    (``per_query.query``: rows of ``queries``; ``dense_step``: also the densely free successes,
+    no joint moving more than that between checked postures); ``seconds`` is wall clock."""
     scene = scene or Scene()
     t0 = time.perf_counter()
     rows = np.flatnonzero(queries.split == "test")
-    results = query_curves(model, scene, queries.select(rows), depth, params, progress)
+    results = query_curves(model, scene, queries.select(rows), depth, params, progress, dense_step)
     results = [QueryCurves(**{**r.__dict__, "query": int(rows[r.query])}) for r in results]
     metrics = {
         "split": "test",
-        **summarize_curves(results, params.candidates, threshold, params.steps),
+        **summarize_curves(
+            results, params.candidates, threshold, params.steps, dense_step is not None
+        ),
         "params": {
             "candidates": sorted(set(params.candidates)),
             "seed": params.seed,
@@ -290,6 +320,7 @@ def evaluate_curves(
             "chunk": params.chunk,
             "coarse": COARSE,
             "success_threshold_m": threshold,
+            "dense_max_step_rad": dense_step,
         },
         "seconds": {"total": round(time.perf_counter() - t0, 2)},
     }

@@ -580,9 +580,15 @@ def _curves_note(curves: dict[str, dict], ks: list[int]) -> list[str]:
         "control points uniform in the joint ranges; exact ends). "
         "Generated from `metrics/curves/<name>.json`.",
         "",
+        "The K columns count a candidate free when its postures are, as the paper's rule does; a",
+        "bent latent curve can take long joint steps between them, so the next column re-checks",
+        "densely (no joint moving more than the dense check's step between checked postures):",
+        "the first candidate free both ways.",
+        "",
         "| variant | test queries | first free: line / a curve / none | "
+        f"success densely free, K = {cols} % | "
         "postures decoded per query, mean / max (worst case) |",
-        "|---|---|---|---|",
+        "|---|---|---|---|---|",
     ]
     names = [v for v in ordered_variants(set(curves) - {JOINT_SPACE})]
     names += [JOINT_SPACE] if JOINT_SPACE in curves else []
@@ -591,11 +597,17 @@ def _curves_note(curves: dict[str, dict], ks: list[int]) -> list[str]:
         out.append(
             f"| {variant_label(v)} | {c.get('n', '–')} | {c.get('first_free_line', '–')} / "
             f"{c.get('first_free_curve', '–')} / {c.get('first_free_none', '–')} | "
+            f"{_dense_at_k(c, ks)} | "
             f"{w.get('postures_decoded_per_query_mean', '–')} / "
             f"{w.get('postures_decoded_per_query_max', '–')} "
             f"({w.get('worst_case_postures_per_query', '–')}) |"
         )
     return out
+
+
+def _dense_at_k(curves: dict, ks: list[int]) -> str:
+    cells = [(curves.get("at_k", {}).get(str(k)) or {}).get("dense_success_pct") for k in ks]
+    return " / ".join("–" if c is None else f"{c:.1f}" for c in cells) or "–"
 
 
 def _dense_step(metrics: dict, variants: list[str]) -> str:

@@ -278,7 +278,7 @@ def plot_scaling(rows: list[dict], path: Path) -> Path | None:
     curves = {"trunks (E04)": scaling_points(rows), **curve_points(rows)}
     if not any(curves.values()):
         return None
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.5))
     for ax, xi, label in ((axes[0], 0, "training steps"), (axes[1], 1, "wall time (min)")):
         ticks = set()
         for (name, series), colour in zip(
@@ -310,13 +310,18 @@ def plot_scaling(rows: list[dict], path: Path) -> Path | None:
         ax.set_xscale("log")
         ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_xticks(sorted(ticks))
-        ax.tick_params(axis="x", labelrotation=45)
+        if xi == 0:  # the step counts run; wall times as round minutes
+            ax.set_xticks(sorted(ticks))
+            ax.tick_params(axis="x", labelrotation=45)
+        else:
+            lo, hi = min(ticks), max(ticks)
+            ax.set_xticks([m for m in (2, 5, 10, 20, 40, 80, 160, 320) if lo / 2 <= m <= hi * 2])
         ax.set_xlabel(label)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle("Two configurations against training budget (2-core CPU)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.17, 1, 1))
     return save_png(fig, path)
 
 
