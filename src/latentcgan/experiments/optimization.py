@@ -277,8 +277,7 @@ def table2_markdown(metrics: dict, params: OptimizeParams) -> str:
         "against its w/o-Opt. row. Each path keeps its best iterate, so no path ends worse than "
         "its straight line; *improved* counts the paths whose own objective went down at all. "
         "Adam's steps have about the size of the learning rate whatever the gradient: a line "
-        "already smoother than that noise floor (our residual G maps a latent line to a nearly "
-        "uniform, straight joint path) cannot be improved and stays as it was.",
+        "already smoother than that noise floor cannot be improved and stays as it was.",
     ]
     ct = metrics.get("collision_term")
     if ct:
