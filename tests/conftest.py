@@ -186,3 +186,23 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+def left_right_queries(starts, goals, condition_index, condition, split: str = "test"):
+    """``Queries`` of the given start and goal postures (n, 6), all Left -> Right in ``split``,
+    on grid indices ``condition_index`` (n,) with the one ``condition`` (x, y, h) for all."""
+    import numpy as np
+
+    from latentcgan.world.queries import Queries
+
+    n = len(starts)
+    return Queries(
+        split=np.array([split] * n),
+        condition_index=np.asarray(condition_index, dtype=np.int64),
+        condition=np.tile(np.asarray(condition, dtype=float), (n, 1)),
+        query_index=np.zeros(n, dtype=np.int64),
+        start=np.array(starts),
+        goal=np.array(goals),
+        start_region=np.array(["left"] * n),
+        goal_region=np.array(["right"] * n),
+    )

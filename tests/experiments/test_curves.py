@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from conftest import REPO
+from conftest import REPO, left_right_queries
 
 from latentcgan.config import CurvesParams, EvaluateParams
 from latentcgan.experiments.curves import (
@@ -56,16 +56,7 @@ def _queries(scene, n: int, seed: int = 0) -> Queries:
         if not scene.collides(np.stack([a, b])).any():
             starts.append(a)
             goals.append(b)
-    return Queries(
-        split=np.array(["test"] * n),
-        condition_index=np.arange(n, dtype=np.int64) // 3,
-        condition=np.tile(NOMINAL.as_array(), (n, 1)),
-        query_index=np.zeros(n, dtype=np.int64),
-        start=np.array(starts),
-        goal=np.array(goals),
-        start_region=np.array(["left"] * n),
-        goal_region=np.array(["right"] * n),
-    )
+    return left_right_queries(starts, goals, np.arange(n) // 3, NOMINAL.as_array())
 
 
 def test_first_free_finds_the_lowest_free_candidate_past_fine_and_coarse_collisions(nominal):

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import left_right_queries
 from mcap.reader import make_reader
 
 from latentcgan.config import EvaluateParams, QueriesParams
@@ -144,16 +145,7 @@ def _free_line_queries(scene, n: int, split: str = "test") -> Queries:
             goals.append(b)
     test_index = wrong_condition_pairing()  # any test grid indices
     idx = np.array(sorted(test_index)[:n], dtype=np.int64)
-    return Queries(
-        split=np.array([split] * n),
-        condition_index=idx,
-        condition=np.tile(FAR.as_array(), (n, 1)),
-        query_index=np.zeros(n, dtype=np.int64),
-        start=np.array(starts),
-        goal=np.array(goals),
-        start_region=np.array(["left"] * n),
-        goal_region=np.array(["right"] * n),
-    )
+    return left_right_queries(starts, goals, idx, FAR.as_array(), split)
 
 
 def test_oracle_scores_100_percent_with_the_shelf_out_of_reach(far):
