@@ -158,7 +158,9 @@ def first_free(
                 if dense_step is None:
                     return FirstFree(first, None, ends, decoded, checked)
                 path = np.empty((t, 6))
-                path[head], path[rest] = theta[a], fine[i] if fine is not None else path[rest]
+                path[head] = theta[a]
+                if fine is not None:
+                    path[rest] = fine[i]
                 if scene.path_is_free(path, dense_step):
                     return FirstFree(first, lo + int(a), ends, decoded, checked)
     return FirstFree(first, None, ends, decoded, checked)
