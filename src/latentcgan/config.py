@@ -295,8 +295,23 @@ class PathTargetsParams:
     """Target postures kept per curve, evenly in the curve parameter, ends included."""
     max_conditions: int | None = None
     """Only the first n training conditions (tiny profile); None = all 138."""
+    controls: str = "random"
+    """Where the candidate curves' control points come from. ``random``: per query, uniform in
+    the joint ranges, and the target is the query's shortest free curve. ``shared``: one set of
+    candidates - 1 control points per unordered region pair, the same for every query of that
+    pair on every condition, and the targets are chosen by a greedy cover (the control point free
+    for most of the pair's queries first), so neighbouring queries get the same control point.
+    ``shared_offset``: the same with shared offsets d from the straight line's midpoint (control
+    = (start + goal) / 2 + d, d uniform in +-half the joint ranges; curves leaving the joint
+    ranges do not count as free). Issue 11: random targets are noisy between neighbouring
+    queries, which the flow cannot fit (path RMS flat at ~0.19)."""
 
     def validate(self) -> None:
+        if self.controls not in ("random", "shared", "shared_offset"):
+            raise InputError(
+                "params key path_targets.controls: expected random, shared or shared_offset, "
+                f"got {self.controls!r}"
+            )
         if not 1 <= self.per_condition <= 6:
             raise InputError(
                 f"params key path_targets.per_condition: expected 1..6, got {self.per_condition}"
