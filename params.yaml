@@ -117,6 +117,8 @@ path_targets:
   steps: 200
   points: 17
   max_conditions: null
+  # random (per query) or shared / shared_offset (per region pair, greedy cover): config.py
+  controls: random
 queries:
   per_condition: 3
   seed: 0
