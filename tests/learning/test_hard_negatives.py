@@ -185,3 +185,28 @@ def test_extension_variants_are_full_plus_their_overrides(tmp_path):
         load_variants(f)
     f.write_text("train: {steps: 10}\n")
     assert load_variants(f) == {}
+
+
+def test_the_paper_variants_read_neither_path_targets_nor_the_extension_variants(
+    tiny_data, tmp_path
+):
+    """train@full/no_map/no_col list data/path_targets.npz and params `variants` as deps (one
+    foreach stage for every variant); their weights do not depend on either, so a change of the
+    targets or of an extension variant may be recorded for them with `dvc commit`."""
+    ds, depth = tiny_data
+    arrays, _ = _tiny_targets()
+    ext = {"x": {"lambda_path": 1.0, "steps": 3, "model": {"kind": "flow"}}}
+    T.train(
+        MODEL,
+        PARAMS,
+        "full",
+        ds,
+        depth,
+        tmp_path / "a.pt",
+        None,
+        tmp_path / "a.ck",
+        path_targets=arrays,
+        extensions=ext,
+    )
+    T.train(MODEL, PARAMS, "full", ds, depth, tmp_path / "b.pt", None, tmp_path / "b.ck")
+    assert _weights(tmp_path / "a.pt") == _weights(tmp_path / "b.pt")
