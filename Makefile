@@ -70,6 +70,7 @@ bench: install
 ## `make experiments-report` adds it to reports/experiments.{json,md}.
 experiment: install
 	@test -n "$(NAME)" || { echo "error: NAME=... is required (the experiment's name)"; exit 2; }
+	$(BIN)/python -m latentcgan.experiments.sweeps --check-cache
 	$(BIN)/dvc exp run $(if $(QUEUE),--queue,--temp) -n $(NAME) $(SET) evaluate@full
 
 experiments-report: install

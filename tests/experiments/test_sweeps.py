@@ -77,3 +77,40 @@ def test_rows_with_a_curve_label_make_their_own_scaling_curve(tmp_path):
     text = S.render(rows, None)
     assert "flow: short (3000 steps); flow: long (12000 steps)" in text
     assert S.plot_scaling(rows, tmp_path / "scaling.png").is_file()
+
+
+def test_cache_gaps_name_the_outputs_an_experiment_could_not_commit():
+    status_all = {
+        "train@full": [{"changed outs": {"logs/train/full": "not in cache"}}],
+        "train@no_map": [{"changed outs": {"logs/train/no_map": "not in cache"}}],
+        "evaluate@no_col": [
+            {"changed deps": {"data/queries.npz": "deleted"}},
+            {"changed outs": {"logs/episodes/evaluate_no_col.mcap": "deleted"}},
+        ],
+        "report": [{"changed deps": {"logs/train": "modified"}}],
+        "curves@full": [{"changed outs": {"metrics/curves/full.json": "modified"}}],
+    }
+    # train@full is in evaluate@full's pipeline: the experiment reruns it
+    status_target = {"train@full": status_all["train@full"]}
+    assert S.cache_gaps(status_all, status_target) == [
+        "train@no_map: logs/train/no_map (not in cache)",
+        "evaluate@no_col: logs/episodes/evaluate_no_col.mcap (deleted)",
+    ]
+    assert S.cache_gaps({"report": status_all["report"]}, {}) == []
+
+
+def test_check_cache_fails_with_the_missing_outputs(monkeypatch):
+    class Done:
+        def __init__(self, out):
+            self.returncode, self.stdout, self.stderr = 0, json.dumps(out), ""
+
+    full = {"train@no_map": [{"changed outs": {"logs/train/no_map": "not in cache"}}]}
+    monkeypatch.setattr(
+        S.subprocess, "run", lambda cmd, **kw: Done({} if "--with-deps" in cmd else full)
+    )
+    with pytest.raises(InputError, match=r"lacks 1 output.*train@no_map: logs/train/no_map"):
+        S.check_cache()
+    assert S.main(["--check-cache"]) == 2
+    monkeypatch.setattr(S.subprocess, "run", lambda cmd, **kw: Done({}))
+    S.check_cache()
+    assert S.main(["--check-cache"]) == 0

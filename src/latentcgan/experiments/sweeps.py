@@ -325,6 +325,51 @@ def plot_scaling(rows: list[dict], path: Path) -> Path | None:
     return save_png(fig, path)
 
 
+#: Output states of ``dvc status --json`` that mean the cache cannot give the file back.
+MISSING = ("not in cache", "deleted")
+
+
+def cache_gaps(status_all: dict, status_target: dict) -> list[str]:
+    """Outputs a DVC experiment of the target cannot commit: those of stages outside the
+    target's pipeline (``status_target``: ``dvc status --json --with-deps TARGET``; its stages
+    are rerun by the experiment) that ``status_all`` (``dvc status --json``) reports as not in
+    the cache or deleted, as ``"stage: path (state)"``. ``dvc exp run`` commits every stage's
+    outputs at the end and fails there ("failed to load directory") when one is missing, e.g.
+    in a fresh clone before its first ``make repro``."""
+    gaps = []
+    for stage, changes in status_all.items():
+        if stage in status_target:
+            continue
+        for change in changes if isinstance(changes, list) else []:
+            outs = change.get("changed outs") if isinstance(change, dict) else None
+            for path, state in (outs or {}).items():
+                if state in MISSING:
+                    gaps.append(f"{stage}: {path} ({state})")
+    return gaps
+
+
+def check_cache(dvc: str = "dvc", target: str = "evaluate@full") -> None:
+    """Raise ``InputError`` naming the outputs that would make an experiment of ``target`` fail
+    at its commit, after the whole training (see ``cache_gaps``)."""
+    from latentcgan.errors import InputError
+
+    def status(*extra: str) -> dict:
+        out = subprocess.run([dvc, "status", "--json", *extra], capture_output=True, text=True)
+        if out.returncode != 0:
+            raise InputError(f"dvc status failed: {out.stderr.strip() or out.stdout.strip()}")
+        return json.loads(out.stdout or "{}")
+
+    gaps = cache_gaps(status(), status("--with-deps", target))
+    if gaps:
+        shown = "; ".join(gaps[:6]) + (f"; and {len(gaps) - 6} more" if len(gaps) > 6 else "")
+        raise InputError(
+            f"the DVC cache lacks {len(gaps)} output(s) of stages outside {target}'s pipeline "
+            f"({shown}). `dvc exp run` commits every stage's outputs when it ends, so the "
+            "experiment would train and then fail. Run `make repro` once in this clone first "
+            "(a fresh clone has an empty cache)."
+        )
+
+
 def exp_show(dvc: str = "dvc") -> list[dict]:
     """``dvc exp show --json -A`` parsed (every commit's experiments)."""
     out = subprocess.run(
@@ -350,7 +395,23 @@ def main(argv: list[str] | None = None) -> int:
         "row, named --name, baseline the current commit (HEAD)",
     )
     ap.add_argument("--name", help="the --default-run row's name (default: default-<variant>)")
+    ap.add_argument(
+        "--check-cache",
+        action="store_true",
+        help="only check that a DVC experiment of evaluate@full can commit its result (every "
+        "other stage's outputs in the cache; `make experiment` runs this first) and exit",
+    )
     args = ap.parse_args(argv)
+    if args.check_cache:
+        from latentcgan.errors import InputError
+
+        try:
+            check_cache(args.dvc)
+        except InputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print("the DVC cache holds every output an experiment of evaluate@full commits")
+        return 0
     registry = json.loads(REGISTRY.read_text()) if REGISTRY.is_file() else []
     if not args.no_collect:
         registry = merge(registry, parse_exp_show(exp_show(args.dvc)))
