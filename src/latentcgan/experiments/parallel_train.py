@@ -38,16 +38,17 @@ def train_variants(dvc_yaml: str | Path = "dvc.yaml") -> list[str]:
     return [str(v) for v in items]
 
 
-def stale(variants: list[str]) -> list[str]:
-    """The variants whose ``train@<variant>`` stage ``dvc status`` reports as changed."""
-    out = subprocess.run(
-        ["dvc", "status", "--json", *[f"train@{v}" for v in variants]],
-        capture_output=True,
-        text=True,
-    )
+def dvc_status(*args: str, dvc: str = "dvc") -> dict:
+    """``dvc status --json ARGS`` parsed: {stage: [changes]} of the changed stages."""
+    out = subprocess.run([dvc, "status", "--json", *args], capture_output=True, text=True)
     if out.returncode != 0:
         raise InputError(f"dvc status failed: {out.stderr.strip() or out.stdout.strip()}")
-    changed = json.loads(out.stdout or "{}")
+    return json.loads(out.stdout or "{}")
+
+
+def stale(variants: list[str]) -> list[str]:
+    """The variants whose ``train@<variant>`` stage ``dvc status`` reports as changed."""
+    changed = dvc_status(*[f"train@{v}" for v in variants])
     return [v for v in variants if f"train@{v}" in changed]
 
 

@@ -352,14 +352,9 @@ def check_cache(dvc: str = "dvc", target: str = "evaluate@full") -> None:
     """Raise ``InputError`` naming the outputs that would make an experiment of ``target`` fail
     at its commit, after the whole training (see ``cache_gaps``)."""
     from latentcgan.errors import InputError
+    from latentcgan.experiments.parallel_train import dvc_status
 
-    def status(*extra: str) -> dict:
-        out = subprocess.run([dvc, "status", "--json", *extra], capture_output=True, text=True)
-        if out.returncode != 0:
-            raise InputError(f"dvc status failed: {out.stderr.strip() or out.stdout.strip()}")
-        return json.loads(out.stdout or "{}")
-
-    gaps = cache_gaps(status(), status("--with-deps", target))
+    gaps = cache_gaps(dvc_status(dvc=dvc), dvc_status("--with-deps", target, dvc=dvc))
     if gaps:
         shown = "; ".join(gaps[:6]) + (f"; and {len(gaps) - 6} more" if len(gaps) > 6 else "")
         raise InputError(
