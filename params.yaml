@@ -34,10 +34,10 @@ model:
   flow_bins: 16
   flow_hidden: [128, 128]
   flow_context: 64
-# Training (config.TrainParams). Budget, step-based: full and the extension variants 20000 steps,
-# no_map and no_col 6000 each (not trained alike: the paper gives no step counts; make repro trains
-# two at a time, flow_pathdistill, ~4.5 steps/s on one core, beside full, no_map and no_col in turn
-# at ~7.5 steps/s on the other, ~75 min in all on this 2-core machine). Departures from the
+# Training (config.TrainParams). Budget, step-based: full 20000 steps, no_map and no_col 6000 each,
+# flow_pathdistill 6000 (its own `steps` below; not trained alike: the paper gives no step counts;
+# make repro trains two at a time, full, ~8 steps/s on one core, beside flow_pathdistill, ~4.5
+# steps/s, then no_map and no_col on the other, ~45 min in all on this 2-core machine). Departures from the
 # paper (its values are in profiles/paper.yaml): lr 1e-3 with cosine decay to 5 %, batch 512 free
 # postures over 8 conditions (paper: not given); the 10 cm clearance switch acts on L_map only
 # (switch_rec: false: region postures 5-10 cm from the shelf otherwise never get L_rec); half of
@@ -93,12 +93,14 @@ train:
 # Variants beyond the paper's three (issue 11; config.load_variants): overrides of `train` (and
 # of `model` under `model:`); trained for as many steps as full and evaluated alike (its own
 # Table 1 row). full, no_map and no_col stay the paper's method. flow_pathdistill, the best found
-# (reports/experiments.md: flow4t3 with 16-bin splines, flow4t3_b16, at the 20000 steps above;
-# ~+9 points of Table 1 test per doubling of steps): G a conditional spline flow on the latent
-# cube with E = G^-1 exactly (so the line ends are exact and L_rec is void), its latent lines
-# pulled to the path_targets curves (path distillation), GAN, L_col and L_map as in full.
+# (reports/experiments.md: ct_shared, flow4t3_b16 on shared-control targets, 6000 steps; at 20000
+# steps on random-control targets the same net fit the training conditions, not the test ones):
+# G a conditional spline flow on the latent cube with E = G^-1 exactly (so the line ends are
+# exact and L_rec is void), its latent lines pulled to the path_targets curves (path
+# distillation), GAN, L_col and L_map as in full.
 variants:
   flow_pathdistill:
+    steps: 6000
     lambda_path: 100.0
     lambda_rec: 0.0
     lambda_map: 10.0
@@ -106,9 +108,12 @@ variants:
       kind: flow
       flow_transforms: 4
       flow_bins: 16
-# Path-distillation targets (config.PathTargetsParams; issue 11): shortest free of 64 random
-# joint-space Bezier curves for 6 x 9 region-to-region queries per training condition (9 rounds
-# instead of 3: ~4,100 targets, test success of the flow variant 24.5 -> 30.0 %, flow4 -> flow4t3).
+# Path-distillation targets (config.PathTargetsParams; issue 11): for 6 x 9 region-to-region
+# queries per training condition (9 rounds instead of 3: test success of the flow variant
+# 24.5 -> 30.0 %, flow4 -> flow4t3), the shortest free joint-space Bezier curve whose control is
+# one of a shared set per region pair (controls: shared, greedy cover: ~4,160 targets, 56 % of the
+# queries, neighbouring queries get consistent curves; random per-query controls: 31.5 % test at
+# 6000 steps, shared 41.8 %, experiments ct_shared / ct_offset2).
 path_targets:
   per_condition: 6
   rounds: 9
@@ -118,7 +123,7 @@ path_targets:
   points: 17
   max_conditions: null
   # random (per query) or shared / shared_offset (per region pair, greedy cover): config.py
-  controls: random
+  controls: shared
 queries:
   per_condition: 3
   seed: 0

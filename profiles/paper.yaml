@@ -28,6 +28,9 @@ train:
   validate_every: 5000
   checkpoint_every: 5000
   device: auto
+variants:
+  flow_pathdistill:
+    steps: 200000
 optimize:
   iterations: 2500
   device: auto

@@ -18,6 +18,9 @@ train:
   validation_samples: 16
   checkpoint_every: 5
   quality_conditions: 2
+variants:
+  flow_pathdistill:
+    steps: 12
 queries:
   max_conditions: 2
 path_targets:

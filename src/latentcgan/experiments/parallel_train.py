@@ -53,8 +53,9 @@ def stale(variants: list[str]) -> list[str]:
 
 
 def costs(variants: list[str]) -> dict[str, float]:
-    """Relative training cost of each variant from its resolved params (steps x per-step cost),
-    params.yaml read once."""
+    """Relative training cost of each variant from its resolved params (steps x per-step cost,
+    measured in the default run on this 2-core machine: a two-trunk step 1, flow_pathdistill's
+    flow + path-distillation step ~1.65, 8.0 against 4.85 steps/s), params.yaml read once."""
     from latentcgan.config import ModelParams, TrainParams, load_section, load_variants
     from latentcgan.learning.train import variant_model_params, variant_params
 
@@ -64,7 +65,7 @@ def costs(variants: list[str]) -> dict[str, float]:
     for v in variants:
         params = variant_params(train, v, ext)
         flow = variant_model_params(model, v, ext).kind == "flow"
-        per_step = 1.0 + (1.5 if params.lambda_path > 0 else 0.0) + (2.5 if flow else 0.0)
+        per_step = 1.0 + (0.25 if params.lambda_path > 0 else 0.0) + (0.4 if flow else 0.0)
         out[v] = params.steps * per_step
     return out
 
