@@ -1,6 +1,8 @@
 """make repro's parallel train step: which stages, in which order, and its input errors (the
 tiny pipeline test, tests/experiments/test_report_pipeline.py, runs it for real)."""
 
+import shutil
+
 import pytest
 
 from latentcgan.errors import InputError
@@ -37,9 +39,9 @@ def test_a_smaller_profile_shrinks_every_variant(profile, tmp_path):
     from latentcgan.learning.train import variant_params
 
     params = tmp_path / "params.yaml"
-    params.write_text(open("params.yaml").read())
+    shutil.copy("params.yaml", params)
     apply_profile(f"profiles/{profile}.yaml", params)
     train, ext = load_section("train", TrainParams, params), load_variants(params)
     default = load_section("train", TrainParams)
-    for v in ["full", "no_map", "no_col", *ext]:
+    for v in parallel_train.train_variants():
         assert variant_params(train, v, ext).steps <= train.steps < default.steps, v
