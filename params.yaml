@@ -38,8 +38,8 @@ model:
 # flow_pathdistill 6000 (its own `steps` below; not trained alike: the paper gives no step counts;
 # make repro trains two at a time, full, ~8 steps/s on one core, beside flow_pathdistill, ~4.5
 # steps/s, then no_map and no_col on the other, ~45 min in all on this 2-core machine).
-# Departures from the paper (its values are in profiles/paper.yaml): lr 1e-3 with cosine decay to 5
-# %, batch 512 free postures over 8 conditions (paper: not given); the 10 cm clearance switch acts
+# Departures from the paper (its values are in profiles/paper.yaml): lr 1e-3 with cosine decay to
+# 5 %, batch 512 free postures over 8 conditions (paper: not given); the 10 cm clearance switch acts
 # on L_map only (switch_rec: false: region postures 5-10 cm from the shelf otherwise never get
 # L_rec); half of each batch's free postures have the flange in or within 5 cm of a start/goal
 # region (region_fraction). Line-training extensions (line_fraction, lambda_line) stay off: they
