@@ -145,7 +145,7 @@ def test_urdf_is_the_scene_robot_with_primitive_geometry(scene):
     revolute = [j.get("name") for j in root.findall("joint") if j.get("type") == "revolute"]
     assert revolute == list(JOINT_NAMES)
     assert "mesh" not in text  # renders without external files
-    assert len(root.findall(".//collision")) >= 10
+    assert len(root.findall(".//visual")) >= 10
     rng = np.random.default_rng(0)
     for q in rng.uniform(-1.5, 1.5, size=(5, 6)):
         frames = _urdf_fk(root, q)
@@ -170,3 +170,20 @@ def test_rerun_reads_the_urdf_and_the_mcap(scene, data, tmp_path):
     # Rerun decodes the messages and builds the robot from /robot_description
     assert "/joint_states/position" in entities and "/tf" in entities
     assert any(e.startswith("/ur5e/visual_geometries/wrist_3_link") for e in entities)
+
+
+def test_the_robot_is_drawn_once(scene, data, tmp_path):
+    """Issue 25: each shape once, as <visual>: Rerun draws a URDF's collision shapes as well
+    (Foxglove too, in its collision display mode), and they were the same primitives."""
+    import rerun as rr
+
+    root = ET.fromstring(robot_urdf(scene))
+    assert root.findall(".//collision") == []
+    shapes = [ET.tostring(v.find("geometry")) for v in root.findall(".//visual")]
+    per_link = [len(link.findall("visual")) for link in root.findall("link")]
+    assert len(shapes) >= 10 and max(per_link) >= 3  # capsules: a cylinder and two spheres
+    (tmp_path / "t.mcap").write_bytes(data)
+    chunks = rr.chunk.McapReader(tmp_path / "t.mcap").stream().to_chunks()
+    entities = {c.entity_path for c in chunks}
+    drawn = {e.split("/")[2] for e in entities if e.startswith("/ur5e/") and "geometries" in e}
+    assert drawn == {"visual_geometries"}, sorted(entities)

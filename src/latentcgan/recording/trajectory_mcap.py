@@ -14,8 +14,9 @@ Times are the trajectory's own (t = 0 at the start, as nanoseconds since the epo
 clock never enters the file, so the same inputs give the same bytes.
 
 The URDF is generated from the compiled MuJoCo model: one link per robot body, the joints' axes
-and rest offsets from the model, and as geometry the Menagerie collision primitives (capsules as
-a cylinder and two spheres, cylinders), so it renders without external mesh files. The ``/tf``
+and rest offsets from the model, and as (visual) geometry the Menagerie collision primitives
+(capsules as a cylinder and two spheres, cylinders), so it renders without external mesh files;
+each shape once, as ``<visual>`` only (Rerun and Foxglove draw it once). The ``/tf``
 transforms are the scene's own forward kinematics (relative body poses), so a viewer shows
 exactly the postures that were collision-checked.
 """
@@ -205,7 +206,8 @@ def _rotate(wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def robot_urdf(scene: Scene, velocity_limit: float = np.pi) -> str:
-    """URDF of the scene's UR5e: MuJoCo bodies as links, collision primitives as geometry.
+    """URDF of the scene's UR5e: MuJoCo bodies as links, their collision primitives as the
+    links' ``<visual>`` geometry (no ``<collision>`` elements: the robot is drawn once).
 
     Frames: ``world`` -> (fixed, the pedestal offset) ``base`` -> six revolute joints named as
     in the UR ROS 2 driver -> ``wrist_3_link`` -> (fixed) ``flange`` (Menagerie's
@@ -226,8 +228,9 @@ def robot_urdf(scene: Scene, velocity_limit: float = np.pi) -> str:
                 continue
             for geometry, pos, quat in _geometry_elements(m, g):
                 inner = f"{_origin(pos, quat)}<geometry>{geometry}</geometry>"
+                # visual only: a viewer draws the robot once (Rerun draws a URDF's visual and
+                # collision shapes both; these are the same primitives)
                 lines.append(f'    <visual>{inner}<material name="{material}"/></visual>')
-                lines.append(f"    <collision>{inner}</collision>")
         lines.append("  </link>")
         parent = m.body(m.body_parentid[b]).name
         parent = WORLD_FRAME if parent == "world" else parent
