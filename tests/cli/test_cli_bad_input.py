@@ -1,4 +1,4 @@
-"""Bad input at every entry point (`check`, `plan`, `show`): the README's table, row by row.
+"""Bad input at every entry point (`check`, `plan`, `show`): docs/cli.md's table, row by row.
 
 Each case runs the command in-process and asserts one line ``error: ...`` naming the problem,
 exit code 2, and no file written (the folder's listing is unchanged, no temporary left behind).
@@ -30,7 +30,7 @@ GOOD = {
 }
 
 # (command, case) -> (options replacing the good ones, a word the one-line error must contain);
-# None as a value drops the option. README "Bad input" lists the same rows.
+# None as a value drops the option. docs/cli.md "Bad input" lists the same rows.
 BAD = {
     ("check", "NaN angle"): ({"--posture": "0,nan,0,0,0,0"}, "finite"),
     ("check", "angle out of range"): ({"--posture": "0,0,4,0,0,0"}, "outside"),
