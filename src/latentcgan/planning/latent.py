@@ -179,6 +179,7 @@ def optimize_latent_paths(
     discriminator_gates: list[torch.Tensor] | None = None,
     collision_weight: float = 0.0,
     schedule: str = "cosine",
+    budget_s: float | None = None,
 ) -> OptimizeResult:
     """Adam on the interior waypoints of latent paths ``latent_init`` (B, T, 6); ends fixed.
 
@@ -190,6 +191,8 @@ def optimize_latent_paths(
     ``gates``: G's condition features (:func:`condition_gates`), ``index`` (B,) picks each path's
     condition. With ``collision_weight`` > 0, ``discriminator`` (and its gates) adds the
     collision term of the module docstring. The networks' weights are not changed.
+    ``budget_s`` (wall-clock seconds) stops before an iteration that would not fit; the result's
+    ``iterations`` counts those run.
     """
     if iterations < 0:
         raise InputError(f"iterations={iterations}: expected >= 0")
@@ -247,7 +250,14 @@ def optimize_latent_paths(
             best[better] = per_path.detach()[better]
             best_inner[better] = inner.detach()[better]
 
+        done = 0
         for _ in range(iterations):
+            spent = time.perf_counter() - t0
+            if budget_s is not None and (
+                spent >= budget_s or (done and spent * (done + 1) / done > budget_s)
+            ):
+                break
+            done += 1
             opt.zero_grad(set_to_none=True)
             per_path, cost, _ = loss_of(inner)
             history.append(float(cost.detach().mean()))
@@ -273,7 +283,7 @@ def optimize_latent_paths(
         cost=cost.double().cpu().numpy(),
         history=np.array(history),
         seconds=time.perf_counter() - t0,
-        iterations=iterations,
+        iterations=done,
     )
 
 
