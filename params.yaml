@@ -102,6 +102,9 @@ variants:
   flow_pathdistill:
     steps: 6000
     lambda_path: 100.0
+    # issue 22: G meets the target curves at random t (one per stratum), not only at their 17
+    # points, so the lines have no sharp bends between them (train.path_sampling in config.py)
+    path_sampling: stratified
     lambda_rec: 0.0
     lambda_map: 10.0
     model:

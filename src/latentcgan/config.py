@@ -206,6 +206,13 @@ class TrainParams:
     """Path distillation: target curves per step (drawn from the batch's conditions)."""
     path_end_weight: float = 10.0
     """Path distillation: weight of the two end points (t = 0, 1) against 1 for the interior."""
+    path_sampling: str = "fixed"
+    """Path distillation: where on the latent line G meets the target curve. ``fixed``: at the
+    target's own points t = j / (points - 1). ``stratified`` (issue 22): the ends plus one random
+    t in each of points - 2 equal strata of (0, 1), redrawn every step, the target evaluated
+    there (its quadratic Bezier control recovered from the points); with fixed points G is free
+    between them and bends sharply in the first and last 1/16 of a line (half of the straight
+    lines' sum ||a||^2 sits in their first and last 10 of 200 waypoints)."""
     seed: int = 0
     """Seed of the weights, the batches and z."""
     validate_every: int = 1000
@@ -252,6 +259,11 @@ class TrainParams:
             raise InputError(
                 f"params key train.lr_schedule: expected constant or cosine, "
                 f"got {self.lr_schedule!r}"
+            )
+        if self.path_sampling not in ("fixed", "stratified"):
+            raise InputError(
+                f"params key train.path_sampling: expected fixed or stratified, "
+                f"got {self.path_sampling!r}"
             )
         if self.gan_loss not in ("nonsaturating", "minimax"):
             raise InputError(

@@ -126,3 +126,70 @@ def test_one_call_on_concatenated_inputs_equals_separate_calls_for_the_flow_only
     # the trunks' batch norm gives each call its own statistics: they are never concatenated
     trunks = build_networks(dataclasses.replace(FLOW, kind="mlp", trunk=(8,) * 7), 0)
     assert not any(T._together(net) for net in trunks)
+
+
+def _bezier(s, c, g, t):
+    u = np.asarray(t)[..., None]
+    return (1 - u) ** 2 * s + 2 * u * (1 - u) * c + u**2 * g
+
+
+def test_bezier_controls_recovers_the_control_of_sampled_quadratic_curves():
+    rng = np.random.default_rng(1)
+    s, c, g = (rng.random((5, 1, 6)) for _ in range(3))
+    targets = _bezier(s, c, g, np.linspace(0.0, 1.0, 17))  # (5, 17, 6)
+    np.testing.assert_allclose(T.bezier_controls(targets), c[:, 0], atol=1e-6)
+    with pytest.raises(InputError, match="needs >= 3"):
+        T.bezier_controls(targets[:, [0, -1]])
+
+
+def test_stratified_targets_draw_one_t_per_stratum_and_the_curve_there():
+    rng = np.random.default_rng(2)
+    s, c, g = (torch.tensor(rng.random((4, 6)), dtype=torch.float32) for _ in range(3))
+    gen = torch.Generator().manual_seed(0)
+    t, target = T.stratified_targets(s, c, g, 9, gen)
+    assert t.shape == (4, 9) and target.shape == (4, 9, 6)
+    assert torch.all(t[:, 0] == 0) and torch.all(t[:, -1] == 1)
+    stratum = torch.floor(t[:, 1:-1] * 7)  # 7 strata of (0, 1)
+    assert torch.equal(stratum, torch.arange(7.0).expand(4, 7))
+    want = _bezier(s[:, None].numpy(), c[:, None].numpy(), g[:, None].numpy(), t.numpy())
+    np.testing.assert_allclose(target.numpy(), want, atol=1e-6)
+    t2, _ = T.stratified_targets(s, c, g, 9, gen)
+    assert not torch.equal(t, t2)  # redrawn every step
+
+
+def test_flow_trains_with_stratified_path_targets(tiny_data, one_thread):
+    ds, depth = tiny_data
+    ci = np.repeat(np.asarray(ds.condition_index), 2)
+    rng = np.random.default_rng(3)
+    from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
+
+    s, c, g = (rng.uniform(JOINT_LOWER, JOINT_UPPER, (len(ci), 1, 6)) for _ in range(3))
+    paths = {
+        "condition_index": ci,
+        "start": s[:, 0],
+        "goal": g[:, 0],
+        "targets": _bezier(s, c, g, np.linspace(0.0, 1.0, 5)),
+    }
+    params = TrainParams(
+        steps=3,
+        batch_size=16,
+        conditions_per_batch=2,
+        lambda_rec=0.0,
+        lambda_path=1.0,
+        path_sampling="stratified",
+        validate_every=3,
+    )
+    data = T.prepare_data(ds, depth, paths)
+    state = T.init_state(FLOW, params, data.depth)
+    batch = T.sample_batch(data, params, torch.Generator().manual_seed(0))
+    assert batch.path_t is not None and batch.path_t.shape == (len(batch.path_index), 5)
+    # the batch's targets are the curves at the drawn t, not at the stored points
+    assert not torch.allclose(batch.path_target, data.path_target[: len(batch.path_t)])
+    metrics = T.train_step(state, batch, params)
+    assert np.isfinite(metrics["loss/path"])
+    fixed = T.sample_batch(
+        data, dataclasses.replace(params, path_sampling="fixed"), torch.Generator().manual_seed(0)
+    )
+    assert fixed.path_t is None
+    with pytest.raises(InputError, match="path_sampling"):
+        dataclasses.replace(params, path_sampling="random").validate()

@@ -113,6 +113,7 @@ class TrainingData:
     path_start: torch.Tensor | None = None  # (P, 6)
     path_goal: torch.Tensor | None = None  # (P, 6)
     path_target: torch.Tensor | None = None  # (P, points, 6)
+    path_control: torch.Tensor | None = None  # (P, 6) the targets' quadratic Bezier controls
     paths: tuple[torch.Tensor, torch.Tensor] | None = None
     path_has: torch.Tensor | None = None  # (C,) bool: the column has targets
 
@@ -172,6 +173,9 @@ def prepare_data(
             "path_start": f32(path_targets["start"]),
             "path_goal": f32(path_targets["goal"]),
             "path_target": f32(path_targets["targets"]),
+            "path_control": torch.from_numpy(
+                bezier_controls(scale_joints(np.asarray(path_targets["targets"], float)))
+            ),
             "paths": _pools(member),
             "path_has": torch.from_numpy(member.any(axis=0)),
         }
@@ -188,6 +192,57 @@ def prepare_data(
         fingerprint=h.hexdigest()[:16],
         condition_of=[grid[int(ci)].condition for ci in dataset.condition_index],
     )
+
+
+def bezier_controls(targets: np.ndarray, max_steps: int = 2000) -> np.ndarray:
+    """(P, 6) float32 control points c of quadratic Bezier curves sampled as ``targets`` (P, n, 6):
+    B(t) = (1 - t)^2 B(0) + 2 t (1 - t) c + t^2 B(1), c by least squares over the interior points.
+
+    The ``path_targets`` stage samples a curve of S steps at the rounded indices
+    ``round(linspace(0, S - 1, n))``, so t_j is that index / (S - 1), not exactly j / (n - 1);
+    S is found as the one (n <= S <= max_steps) whose t fit the curves best (exact: residual at
+    float rounding), j / (n - 1) being S = n."""
+    targets = np.asarray(targets, dtype=float)
+    n = targets.shape[1]
+    if n < 3:
+        raise InputError(f"path targets with {n} points: stratified sampling needs >= 3")
+
+    def fit(curves, t):
+        s, g, t = curves[:, :1], curves[:, -1:], t[1:-1, None]
+        b = 2 * t * (1 - t)
+        c = ((curves[:, 1:-1] - (1 - t) ** 2 * s - t**2 * g) * b).sum(axis=1) / (b**2).sum()
+        rec = (1 - t) ** 2 * s + b * c[:, None] + t**2 * g
+        return c, float(((rec - curves[:, 1:-1]) ** 2).sum())
+
+    def params_of(steps):
+        return np.linspace(0, steps - 1, n).round() / (steps - 1)
+
+    sample = targets[:: max(1, len(targets) // 64)]
+    residual = [fit(sample, params_of(steps))[1] for steps in range(n, max_steps + 1)]
+    c, _ = fit(targets, params_of(n + int(np.argmin(residual))))
+    return c.astype(np.float32)
+
+
+def stratified_targets(
+    start: torch.Tensor, control: torch.Tensor, goal: torch.Tensor, points: int, gen
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Line parameters (M, points) — 0, one uniform draw in each of points - 2 equal strata of
+    (0, 1), 1 — and the quadratic Bezier targets (M, points, 6) there (``train.path_sampling``)."""
+    m = len(start)
+    inner = (torch.arange(points - 2) + torch.rand(m, points - 2, generator=gen)) / (points - 2)
+    t = torch.cat([torch.zeros(m, 1), inner, torch.ones(m, 1)], dim=1)
+    u = t[:, :, None]
+    target = (
+        (1 - u) ** 2 * start[:, None] + 2 * u * (1 - u) * control[:, None] + u**2 * goal[:, None]
+    )
+    return t, target
+
+
+def _line_t(batch, points: int, device) -> torch.Tensor:
+    """(M or 1, points, 1) the parameters at which G's latent lines meet their targets."""
+    if batch.path_t is not None:
+        return batch.path_t.to(device)[:, :, None]
+    return torch.linspace(0.0, 1.0, points, device=device)[None, :, None]
 
 
 def _draw(pool: tuple[torch.Tensor, torch.Tensor], cond: torch.Tensor, gen) -> torch.Tensor:
@@ -214,6 +269,7 @@ class Batch:
     path_goal: torch.Tensor | None = None  # (M, 6)
     path_target: torch.Tensor | None = None  # (M, points, 6)
     path_index: torch.Tensor | None = None  # (M,) into K
+    path_t: torch.Tensor | None = None  # (M, points) line parameters (stratified), else None
 
 
 def sample_batch(
@@ -260,6 +316,14 @@ def sample_batch(
         batch.path_goal = data.path_goal[pick]
         batch.path_target = data.path_target[pick]
         batch.path_index = index[:m][keep]
+        if params.path_sampling == "stratified":
+            batch.path_t, batch.path_target = stratified_targets(
+                batch.path_start,
+                data.path_control[pick],
+                batch.path_goal,
+                data.path_target.shape[1],
+                gen,
+            )
     if str(device) == "cpu":
         return batch
     moved = {}
@@ -496,7 +560,7 @@ def train_step(
         if use_path:
             points, pidx = batch.path_target.shape[1], batch.path_index
             z_s, z_g = _evaluate(e, [(batch.path_start, pidx), (batch.path_goal, pidx)], gates_e)
-            t = torch.linspace(0.0, 1.0, points, device=z_s.device)[None, :, None]
+            t = _line_t(batch, points, z_s.device)
             z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
             calls["line"] = (z_line, pidx.repeat_interleave(points))
         pre = dict(zip(calls, _evaluate(g, list(calls.values()), gates_g), strict=True))
@@ -530,7 +594,7 @@ def train_step(
             pidx = batch.path_index
             z_s = e.forward_features(batch.path_start, gates_e, pidx)
             z_g = e.forward_features(batch.path_goal, gates_e, pidx)
-            t = torch.linspace(0.0, 1.0, points, device=z_s.device)[None, :, None]
+            t = _line_t(batch, points, z_s.device)
             z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
             theta_line = g.forward_features(z_line, gates_g, pidx.repeat_interleave(points))
         w = torch.ones(points, device=z_s.device)
