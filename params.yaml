@@ -214,6 +214,12 @@ plan:
   retime_margin: 0.005
   candidates: 16
   candidate_seed: 0
+  dense_candidates: 4
+  shorten: shortcut
+  shorten_budget_s: 0.03
+  repair: auto
+  repair_max_stretches: 2
+  repair_budget_s: 0.05
 # Sample trajectories (config.ExportParams): exports/*.mcap and logs/rerun/export/*.rrd.
 export:
   conditions: 3

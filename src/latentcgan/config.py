@@ -523,12 +523,49 @@ class PlanParams:
     call); the best collision-free one is used, CAG only when none is (1 = the paper)."""
     candidate_seed: int = 0
     """Seed of the Bézier control points (the same curves for every query)."""
+    dense_candidates: int = 4
+    """Candidates free at their coarse waypoints that G generates in full and the dense check
+    tries, best ranked first (one G call per 4); when none of them is free, the query goes to
+    the repair (measured, issue 23: a free candidate, when any, was the first or second)."""
+    shorten: str = "shortcut"
+    """How the found path is shortened (objective none or ``length`` only; issue 23):
+    ``shortcut`` (ours: greedy farthest reach + random shortcuts, densely checked), ``ompl``
+    (OMPL's PathSimplifier, what RRT-Connect gets) or ``none`` (the paper: CAG's window only)."""
+    shorten_budget_s: float = 0.03
+    """Wall-clock budget of the shortening per query (s); it stops with what it has."""
+    repair: str = "auto"
+    """When no candidate is free: ``auto`` (CAG unless the best candidate has more than
+    ``repair_max_stretches`` colliding stretches, CAG bounded by ``repair_budget_s``, then a
+    direct start -> goal RRT-Connect), ``cag`` (CAG with the paper's cap alone, then direct)
+    or ``direct`` (RRT-Connect start -> goal at once)."""
+    repair_max_stretches: int = 2
+    """``repair: auto``: more colliding stretches than this -> direct RRT-Connect."""
+    repair_budget_s: float = 0.05
+    """``repair: auto``: time CAG may spend on the stretches before the direct RRT-Connect (s;
+    about one RRT-Connect solve here, so the worst case is the candidates + CAG's budget + one
+    RRT-Connect call)."""
 
     def validate(self) -> None:
         if self.steps < 2 or self.iterations < 0 or not self.timeout_s > 0:
             raise InputError("params keys plan.steps >= 2, iterations >= 0, timeout_s > 0")
         if self.candidates < 1:
             raise InputError(f"params key plan.candidates={self.candidates}: expected >= 1")
+        if self.dense_candidates < 1:
+            raise InputError(
+                f"params key plan.dense_candidates={self.dense_candidates}: expected >= 1"
+            )
+        if self.shorten not in ("shortcut", "ompl", "none"):
+            raise InputError(
+                f"params key plan.shorten={self.shorten!r}: expected shortcut, ompl or none"
+            )
+        if self.repair not in ("auto", "cag", "direct"):
+            raise InputError(
+                f"params key plan.repair={self.repair!r}: expected auto, cag or direct"
+            )
+        if not (self.shorten_budget_s >= 0 and self.repair_budget_s >= 0):
+            raise InputError("params keys plan.shorten_budget_s, repair_budget_s: expected >= 0")
+        if self.repair_max_stretches < 0:
+            raise InputError("params key plan.repair_max_stretches: expected >= 0")
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,9 @@ def model():
     return m
 
 
-def planner_for(model, scene, k: int) -> Planner:
-    planner = Planner(model, PlanParams(steps=STEPS, candidates=k, timeout_s=20.0), scene)
+def planner_for(model, scene, k: int, **params) -> Planner:
+    p = PlanParams(steps=STEPS, candidates=k, timeout_s=20.0, **params)
+    planner = Planner(model, p, scene)
     planner.set_condition(CONDITION)
     return planner
 
@@ -121,7 +122,7 @@ def test_k1_reproduces_the_straight_line_planner(model, scene, start, goal):
     scene.set_condition(CONDITION)
     if not scene.is_free(goal):
         pytest.skip("constructed goal collides")
-    planner = planner_for(model, scene, 1)
+    planner = planner_for(model, scene, 1, shorten="none", repair="cag")  # the paper's
     result = planner.plan(start, goal)
     before = plan_latent(model, planner.depth, start, goal, steps=STEPS)
     assert np.allclose(result.generated, before.joint_path, atol=1e-6)
@@ -205,3 +206,60 @@ def test_the_planner_runs_a_flow_model_whose_line_ends_are_exact(scene):
     depth = planner.depth
     line = m.generate(m.encode(np.stack([START2, GOAL2]), depth), depth)
     np.testing.assert_allclose(line, np.stack([START2, GOAL2]), atol=1e-4)
+
+
+def test_the_found_path_is_shortened_under_the_dense_check(model, scene):
+    """objective None: the planner's path (here repaired by CAG) is shortened by our shortcut
+    within its budget: the same exact ends, densely free, no longer than unshortened; with
+    ``shorten: none`` it is the path CAG gave."""
+    scene.set_condition(CONDITION)
+    plain = planner_for(model, scene, 4, shorten="none").plan(START, GOAL)
+    short = planner_for(model, scene, 4, shorten="shortcut", shorten_budget_s=1.0).plan(START, GOAL)
+    assert plain.solved and short.solved
+    assert repair.joint_length(short.path) < repair.joint_length(plain.path)
+    assert np.array_equal(short.path[0], START) and np.array_equal(short.path[-1], GOAL)
+    assert scene.path_is_free(short.path, max_step=0.01)
+    assert short.seconds["shorten"] > 0 and plain.seconds["shorten"] < 1e-3  # not run
+    assert short.seconds["total"] >= short.seconds["shorten"]
+
+
+@pytest.mark.parametrize("policy", ["direct", "auto"])
+def test_the_repair_policy_starts_over_with_rrt_connect(scene, monkeypatch, policy):
+    """The straight joint line through the shelf (joint-space planner, K = 1). ``repair:
+    direct``: no stretch is repaired, RRT-Connect plans start -> goal (unsimplified:
+    the shortening follows); ``auto`` with a zero CAG budget: the same after CAG gave up."""
+    scene.set_condition(CONDITION)
+    calls = []
+    real = repair.plan_ompl
+
+    def spy(scene_, a, b, *args, **kwargs):
+        calls.append((np.array_equal(a, START) and np.array_equal(b, GOAL), kwargs))
+        return real(scene_, a, b, *args, **kwargs)
+
+    monkeypatch.setattr(repair, "plan_ompl", spy)
+    planner = planner_for(None, scene, 1, repair=policy, repair_budget_s=0.0)  # the joint line
+    result = planner.plan(START, GOAL)
+    assert not result.free_without_cag
+    assert result.solved and result.status.startswith("direct RRT-Connect"), result.status
+    assert calls and calls[-1][0] and calls[-1][1]["simplify"] is False
+    assert all(not whole for whole, _ in calls[:-1])  # only stretches before the direct call
+    assert scene.path_is_free(result.path, max_step=0.01)
+
+
+def test_degenerate_queries_stay_put_or_go_straight(model, scene):
+    """start = goal: a path of that one posture (no motion); start and goal within one dense
+    step: the straight joint segment; a colliding start: refused in the status, no path."""
+    scene.set_condition(CONDITION)
+    planner = planner_for(model, scene, 4)
+    same = planner.plan(START, START.copy())
+    assert same.solved and same.path.shape == (1, 6) and np.array_equal(same.path[0], START)
+    assert same.status == "start = goal" and same.checks == 1
+    near = START + np.array([0.004, -0.009, 0.0, 0.002, 0.0, 0.01])
+    close = planner.plan(START, near)
+    assert close.solved and np.array_equal(close.path, np.stack([START, near]))
+    assert scene.path_is_free(close.path, max_step=0.01)
+    inside_floor = np.array([0.0, 1.9, 0.0, 0.0, 0.0, 0.0])
+    bad = planner.plan(inside_floor, inside_floor)
+    assert not bad.solved and "start collides" in bad.status
+    farther = START + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.011])  # beyond one dense step
+    assert planner.plan(START, farther).candidates == 4  # planned as any query

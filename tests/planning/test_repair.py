@@ -9,8 +9,12 @@ from latentcgan.errors import InputError
 from latentcgan.planning.repair import (
     cag_repair,
     colliding_stretches,
+    dense_postures,
+    joint_length,
+    path_is_free_early,
     plan_ompl,
     segment_collisions,
+    shorten_path,
 )
 
 # Two free postures left and right of the shelf; the straight joint line between them hits it.
@@ -66,3 +70,66 @@ def test_cag_repairs_a_path_through_the_shelf_densely_free(scene):
     assert np.array_equal(result.path[: first_bad - 10], line[: first_bad - 10])  # untouched
     free = cag_repair(scene, result.path)
     assert free.status == "free" and not free.needed and np.array_equal(free.path, result.path)
+
+
+def _free_detour(scene):
+    """A densely free but roundabout path: RRT-Connect's (unsimplified), each segment cut into
+    10 with a small jitter kept only where the result stays free."""
+    found = plan_ompl(scene, START, GOAL, timeout_s=20.0, seed=1, simplify=False).path
+    rng = np.random.default_rng(0)
+    pieces = [START[None]]
+    for a, b in zip(found[:-1], found[1:], strict=True):
+        inner = a + np.linspace(0, 1, 11)[1:-1, None] * (b - a)
+        wiggled = inner + rng.normal(0, 0.02, inner.shape)
+        trial = np.concatenate([pieces[-1][-1:], wiggled, b[None]])
+        pieces.append(
+            np.concatenate([wiggled, b[None]])
+            if scene.path_is_free(trial)
+            else np.concatenate([inner, b[None]])
+        )
+    path = np.concatenate(pieces)
+    assert scene.path_is_free(path, max_step=0.01)
+    return path
+
+
+@pytest.mark.parametrize("method", ["shortcut", "ompl"])
+def test_shortening_keeps_the_ends_the_dense_check_and_never_lengthens(scene, method):
+    path = _free_detour(scene)
+    result = shorten_path(scene, path, method, 0.01, budget_s=1.0, seed=0)
+    assert np.array_equal(result.path[0], START) and np.array_equal(result.path[-1], GOAL)
+    assert scene.path_is_free(result.path, max_step=0.01)
+    assert result.length <= result.length_before == pytest.approx(joint_length(path))
+    assert result.length < 0.9 * joint_length(path) and result.shortcuts > 0
+    assert result.length == pytest.approx(joint_length(result.path))
+    assert result.checks > 0 and result.method == method
+    if method == "shortcut":  # seeded, and a zero budget changes nothing
+        again = shorten_path(scene, path, method, 0.01, budget_s=1.0, seed=0)
+        assert np.array_equal(again.path, result.path)
+        idle = shorten_path(scene, path, method, 0.01, budget_s=0.0)
+        assert np.array_equal(idle.path, path) and idle.shortcuts == 0
+    with pytest.raises(InputError, match="shorten method"):
+        shorten_path(scene, path, "spline")
+
+
+def test_early_exit_dense_check_agrees_with_the_segment_check(scene):
+    line = START + np.linspace(0, 1, 40)[:, None] * (GOAL - START)
+    free_path = _free_detour(scene)
+    for path in (line, free_path, line[:5]):
+        _, segment, n = segment_collisions(scene, path)
+        free, spent = path_is_free_early(scene, path)
+        assert free == (not segment.any()) and spent <= n
+        assert len(dense_postures(path)) == n
+    assert path_is_free_early(scene, line)[1] < segment_collisions(scene, line)[2] / 4
+
+
+def test_cag_policy_goes_direct_on_many_stretches_or_an_exhausted_budget(scene):
+    line = START + np.linspace(0, 1, 200)[:, None] * (GOAL - START)
+    many = cag_repair(scene, line, seed=0, timeout_s=30.0, max_stretches=0)
+    assert many.solved and many.status == "direct RRT-Connect after 1 colliding stretches"
+    spent = cag_repair(scene, line, seed=0, timeout_s=30.0, stretch_budget_s=0.0)
+    assert spent.solved and spent.status.startswith("direct RRT-Connect after timeout")
+    for r in (many, spent):
+        assert np.array_equal(r.path[0], START) and np.array_equal(r.path[-1], GOAL)
+        assert scene.path_is_free(r.path, max_step=0.01)
+    kept = cag_repair(scene, line, seed=0, timeout_s=30.0, max_stretches=1, shortcut=False)
+    assert kept.status == "repaired" and scene.path_is_free(kept.path, max_step=0.01)

@@ -42,7 +42,12 @@ from latentcgan.planning.latent import (
     joint_array,
     optimize_latent_paths,
 )
-from latentcgan.planning.repair import cag_repair, check_candidates, segment_collisions
+from latentcgan.planning.repair import (
+    cag_repair,
+    check_candidates,
+    segment_collisions,
+    shorten_path,
+)
 from latentcgan.world.scene import Condition, Scene, scale_joints, unscale_joints
 
 
@@ -276,7 +281,8 @@ class Planner:
                 ranked_alive = [int(alive[i]) for i in candidate_order(coarse_paths, objective)]
             order = np.array(ranked_alive + dead, dtype=int)
             survivors = [c for c in ranked_alive if colliding[c] == 0]
-            chosen, path = None, None
+            survivors = survivors[: self.params.dense_candidates]  # the rest: seldom free
+            chosen, path, made = None, None, {}
             for lo in range(0, len(survivors), self.survivor_batch):
                 batch = survivors[lo : lo + self.survivor_batch]  # best ranked first
                 tg = time.perf_counter()
@@ -287,12 +293,18 @@ class Planner:
                 )
                 checks += check.checks
                 colliding[batch] += check.colliding
+                made.update(zip(batch, full, strict=True))
                 if check.chosen is not None:
                     chosen, path = batch[check.chosen], full[check.chosen]
                     break
             rank = np.empty(k, dtype=int)
             rank[order] = np.arange(k)
-            first = chosen if chosen is not None else int(np.lexsort((rank, colliding))[0])
+            # none free: the fewest colliding of those checked in full (else of all)
+            pool = np.array(sorted(made) if made else range(k), dtype=int)
+            best = pool[np.lexsort((rank[pool], colliding[pool]))[0]]
+            first = chosen if chosen is not None else int(best)
+            if path is None and first in made:
+                path = made[first]
             if path is None and need_path:
                 tg = time.perf_counter()
                 path = self.generate(latent[first : first + 1])[0]
@@ -333,6 +345,9 @@ class Planner:
         seed = p.seed if seed is None else seed
         timeout_s = p.timeout_s if timeout_s is None else timeout_s
         t0 = time.perf_counter()
+        if np.abs(goal - start).max() <= self.dense_max_step:
+            self._need_condition()
+            return self._near(start, goal, t0)
         prop = self.propose(start, goal, objective, candidates)
         seconds = dict(prop.seconds)
         k = prop.start_index
@@ -363,6 +378,7 @@ class Planner:
             if seams_free:  # what cag_repair returns for a free path, without its dense check
                 path = _join_ends(start, generated, goal)
                 status, repaired, stretches = "free", False, 0
+        shorten = p.shorten if objective is None or objective == "length" else "none"
         if path is None:
             cag = cag_repair(
                 self.scene,
@@ -372,11 +388,18 @@ class Planner:
                 timeout_s,
                 seed,
                 self.dense_max_step,
-                **self.cag_options,
+                **{**self._repair_options(shorten != "none"), **self.cag_options},
             )
             path, checks = cag.path, checks + cag.checks
             status, repaired, stretches = cag.status, cag.needed, cag.stretches
         seconds["cag"] = time.perf_counter() - t2
+        t3 = time.perf_counter()
+        if path is not None and shorten != "none":
+            short = shorten_path(
+                self.scene, path, shorten, self.dense_max_step, p.shorten_budget_s, seed
+            )
+            path, checks = short.path, checks + short.checks
+        seconds["shorten"] = time.perf_counter() - t3
         seconds["total"] = time.perf_counter() - t0
         return PlanResult(
             path=path,
@@ -391,6 +414,49 @@ class Planner:
             checks=checks,
             seconds=seconds,
             cost=cost,
+        )
+
+    def _repair_options(self, shortened: bool) -> dict:
+        """``cag_repair`` keywords of the repair policy (``params.repair``); ``shortened``: the
+        whole path is shortened afterwards, so CAG's window shortcut and the direct path's OMPL
+        simplification are skipped (the shortening does both, cheaper)."""
+        p = self.params
+        out = {"shortcut": not shortened, "direct_simplify": not shortened}
+        if p.repair == "auto":
+            out.update(max_stretches=p.repair_max_stretches, stretch_budget_s=p.repair_budget_s)
+        elif p.repair == "direct":
+            out.update(max_stretches=0)
+        return out
+
+    def _near(self, start: np.ndarray, goal: np.ndarray, t0: float) -> PlanResult:
+        """Start and goal within one dense step (``dense_max_step`` per joint): the straight
+        joint segment (one posture when they are equal), only its ends checked (the segment
+        between them is the dense check's own step), no candidates, no repair, no shortening.
+        ``latent_path`` is E at the ends, computed after the clock stops."""
+        same = np.array_equal(start, goal)
+        ends = start[None] if same else np.stack([start, goal])
+        hit = self.scene.collides(ends)
+        if hit.any():
+            path, status = None, ("start" if hit[0] else "goal") + " collides"
+        elif same:
+            path, status = ends.copy(), "start = goal"
+        else:
+            path, status = ends.copy(), "straight segment (start and goal within one dense step)"
+        total = time.perf_counter() - t0
+        latent = self.encode(start, goal)[: len(ends)].double().numpy()  # E(start), E(goal)
+        return PlanResult(
+            path=path,
+            generated=ends.copy(),
+            latent_path=latent,
+            candidate=0,
+            candidates=0,
+            free_without_cag=path is not None,
+            repaired=False,
+            stretches=0,
+            status=status,
+            checks=len(ends),
+            seconds={k: 0.0 for k in ("encoder", "generator", "check", "optimize", "cag")}
+            | {"shorten": 0.0, "total": total},
         )
 
 

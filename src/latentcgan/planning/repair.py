@@ -256,6 +256,34 @@ def segment_collisions(
     return waypoint, segment, len(hit)
 
 
+def dense_postures(path: np.ndarray, max_step: float = 0.01) -> np.ndarray:
+    """The postures the dense check samples along a joint path (T, 6): its first waypoint and,
+    per segment, a + (k/n)(b - a), k = 1..n, n = ceil(max_i |b_i - a_i| / max_step)."""
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    delta = np.diff(path, axis=0)
+    steps = np.maximum(1, np.ceil(np.abs(delta).max(axis=1) / max_step).astype(int))
+    seg = np.repeat(np.arange(len(delta)), steps)
+    offset = np.concatenate([[0], np.cumsum(steps)[:-1]])
+    frac = (np.arange(len(seg)) - np.repeat(offset, steps) + 1) / np.repeat(steps, steps)
+    return np.concatenate([path[:1], path[seg] + frac[:, None] * delta[seg]])
+
+
+def path_is_free_early(
+    scene: Scene, path: np.ndarray, max_step: float = 0.01, stride: int = 16
+) -> tuple[bool, int]:
+    """The dense check's verdict on a joint path with an early exit: every ``stride``-th of its
+    postures (:func:`dense_postures`) in one call first, then the others. The same postures
+    and verdict as :func:`segment_collisions`; a colliding path usually costs 1/stride of them.
+    Returns ``(free, checks)``."""
+    postures = dense_postures(path, max_step)
+    coarse = np.zeros(len(postures), dtype=bool)
+    coarse[::stride] = True
+    coarse[-1] = True
+    if scene.collides(postures[coarse]).any():
+        return False, int(coarse.sum())
+    return not scene.collides(postures[~coarse]).any(), len(postures)
+
+
 def colliding_stretches(segment_collides: np.ndarray) -> list[tuple[int, int]]:
     """Waypoint index pairs (a, b) around each run of colliding segments: a is the start of the
     run's first segment, b the end of its last (both free postures unless a run reaches an end)."""
@@ -332,6 +360,10 @@ def cag_repair(
     stretch_share: float = 0.1,
     widenings: int = 2,
     direct_reserve: float = 0.5,
+    stretch_budget_s: float | None = None,
+    max_stretches: int | None = None,
+    shortcut: bool = True,
+    direct_simplify: bool = True,
 ) -> CagResult:
     """Make a generated joint path (T, 6) collision-free (paper §Collision Avoidance Guarantee).
 
@@ -352,6 +384,13 @@ def cag_repair(
     ``seed`` (the same call as a plain RRT-Connect query with that seed, given at least the
     reserve), and the result is checked densely. A stretch solved at its first attempt gets the
     path it got before (same seed; only the cap per attempt is shorter).
+
+    Repair policy (issue 23, never much slower than starting over): ``max_stretches`` (None: no
+    limit) sends a path with more colliding stretches straight to the direct RRT-Connect;
+    ``stretch_budget_s`` (None: no limit) bounds the time of all stretch repairs together (from
+    the call's start), after which the direct RRT-Connect runs in the time left. ``shortcut``
+    False skips OMPL's shortcut of the repaired windows (the caller shortens the whole path);
+    ``direct_simplify`` False leaves the direct path unsimplified (likewise).
     """
     t0 = time.perf_counter()
     # generated paths may sit 1e-7 rad outside the ranges (float32): clip, don't reject
@@ -384,7 +423,17 @@ def cag_repair(
             return CagResult(
                 None, True, len(stretches), time.perf_counter() - t0, checks_box[0], reason
             )
-        sub = plan_ompl(scene, path[0], path[-1], "rrtconnect", left, seed, range, resolution)
+        sub = plan_ompl(
+            scene,
+            path[0],
+            path[-1],
+            "rrtconnect",
+            left,
+            seed,
+            range,
+            resolution,
+            simplify=direct_simplify,
+        )
         checks_box[0] += sub.checks
         ok = sub.solved
         if ok:
@@ -401,6 +450,8 @@ def cag_repair(
             status,
         )
 
+    if max_stretches is not None and len(stretches) > max_stretches and fallback:
+        return direct(f"{len(stretches)} colliding stretches")
     pieces, windows, last = [], [], 0
     length = 0
     i = 0
@@ -409,6 +460,8 @@ def cag_repair(
         j = i  # the last stretch this window covers
         for attempt in builtins.range(1 + widenings):
             left = timeout_s - reserve - (time.perf_counter() - t0)
+            if stretch_budget_s is not None and fallback:
+                left = min(left, stretch_budget_s - (time.perf_counter() - t0))
             if left <= 0:
                 return direct(f"timeout before stretch {i}")
             # no OMPL simplification here: the shortcut below covers the stretch and its seams
@@ -455,7 +508,7 @@ def cag_repair(
     joined = np.concatenate(pieces)
     checks = checks_box[0]
     # shortcut from the last window back, so earlier window indices stay valid
-    for lo, hi in reversed(windows):
+    for lo, hi in reversed(windows if shortcut else []):
         lo, hi = max(0, lo - shortcut_margin), min(len(joined) - 1, hi + shortcut_margin)
         joined, spent = _shortcut(scene, joined, lo, hi, resolution, seed)
         checks += spent
@@ -532,9 +585,186 @@ def check_candidates(
         if colliding[c]:
             continue
         dense += 1
-        _, segment, spent = segment_collisions(scene, paths[c], max_step)
+        free, spent = path_is_free_early(scene, paths[c], max_step)
         checks += spent
-        if not segment.any():
+        if free:
             return CandidateCheck(c, colliding, dense, checks)
         colliding[c] = 1  # free waypoints, colliding between them
     return CandidateCheck(None, colliding, dense, checks)
+
+
+# ----------------------------------------------------------------------------------- shortening
+#: How a found path is shortened: our own dense-checked shortcut, OMPL's ``PathSimplifier``
+#: (what the RRT-Connect baseline gets) or not at all.
+SHORTEN_METHODS = ("shortcut", "ompl", "none")
+
+
+def joint_length(path: np.ndarray) -> float:
+    """Joint-space length (rad) of a polyline (T, 6): the sum of its segments' L2 norms."""
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+@dataclass(frozen=True)
+class ShortenResult:
+    """A densely free path shortened from a densely free one."""
+
+    path: np.ndarray
+    """(T', 6) the shortened path, the same exact ends, densely free (or the input unchanged)."""
+    method: str
+    checks: int
+    """Single-posture collision checks spent (the final dense verification included)."""
+    seconds: float
+    length_before: float
+    """Joint-space length (rad) of the input."""
+    length: float
+    """Joint-space length (rad) of the result (<= ``length_before``)."""
+    shortcuts: int
+    """Shortcuts taken (straight replacements of a stretch of the path)."""
+
+
+def _dedupe(path: np.ndarray) -> np.ndarray:
+    keep = np.r_[True, np.abs(np.diff(path, axis=0)).max(axis=1) > 1e-12]
+    return path[keep]
+
+
+def shortcut_path(
+    scene: Scene,
+    path: np.ndarray,
+    max_step: float = DEFAULT_RESOLUTION,
+    budget_s: float = 0.05,
+    seed: int = 0,
+    tries: int = 64,
+) -> ShortenResult:
+    """Shorten a densely free joint path (T, 6): greedy farthest reach, then random shortcuts.
+
+    (1) From the start, the farthest waypoint reachable in a straight, densely free motion
+    (:meth:`_Checker.motion_free`, the dense-check rule, coarse samples first with an early
+    exit) is found by a binary search over the later waypoints, and the path jumps there; the
+    same from that waypoint on, to the goal. (2) Up to ``tries`` random pairs of points on the
+    path (uniform in its length, on different segments) are joined straight when that motion is
+    free (OMPL's ``shortcutPath`` on our check), cutting the corners left by (1); the two
+    pieces of the segments a shortcut leaves from and arrives on are checked too. Every segment
+    of the result has thus passed the dense check itself (no re-check needed). Stops at
+    ``budget_s`` with what it has (the rest of the path unchanged). Seeded.
+    """
+    t0 = time.perf_counter()
+    original = np.asarray(path, dtype=float)
+    path = _dedupe(original)
+    before = joint_length(path)
+    checker = _Checker(scene, max_step)
+    deadline = t0 + max(0.0, budget_s)
+    n = len(path)
+    if n <= 2:
+        return ShortenResult(original, "shortcut", 0, time.perf_counter() - t0, before, before, 0)
+    keep, i, cuts = [0], 0, 0
+    while i < n - 1:
+        if time.perf_counter() > deadline:
+            keep.extend(range(i + 1, n))
+            break
+        if checker.motion_free(path[i], path[n - 1]):
+            keep.append(n - 1)
+            cuts += n - 1 - i > 1
+            break
+        lo, hi = i + 1, n - 1  # path[i] -> path[lo] free (a segment of the input path)
+        while hi - lo > 1 and time.perf_counter() <= deadline:
+            mid = (lo + hi) // 2
+            if checker.motion_free(path[i], path[mid]):
+                lo = mid
+            else:
+                hi = mid
+        cuts += lo - i > 1
+        keep.append(lo)
+        i = lo
+    out = path[keep]
+    rng = np.random.default_rng(seed)
+    for _ in builtins.range(tries):
+        if len(out) < 3 or time.perf_counter() > deadline:
+            break
+        seg = np.linalg.norm(np.diff(out, axis=0), axis=1)
+        cum = np.r_[0.0, np.cumsum(seg)]
+        s1, s2 = np.sort(rng.uniform(0.0, cum[-1], 2))
+        k1 = min(int(np.searchsorted(cum, s1, side="right")) - 1, len(seg) - 1)
+        k2 = min(int(np.searchsorted(cum, s2, side="right")) - 1, len(seg) - 1)
+        if k2 - k1 < 1:
+            continue
+        p1 = out[k1] + (s1 - cum[k1]) / max(seg[k1], 1e-12) * (out[k1 + 1] - out[k1])
+        p2 = out[k2] + (s2 - cum[k2]) / max(seg[k2], 1e-12) * (out[k2 + 1] - out[k2])
+        # the new segments: the shortcut and the two pieces of the segments it leaves from and
+        # arrives on, each checked by the dense rule itself (so the result needs no re-check)
+        if (
+            checker.motion_free(out[k1], p1)
+            and checker.motion_free(p1, p2)
+            and checker.motion_free(p2, out[k2 + 1])
+        ):
+            out = _dedupe(np.concatenate([out[: k1 + 1], p1[None], p2[None], out[k2 + 1 :]]))
+            cuts += 1
+    checks = checker.checks
+    out = out.copy()
+    out[0], out[-1] = original[0], original[-1]
+    elapsed = time.perf_counter() - t0
+    return ShortenResult(out, "shortcut", checks, elapsed, before, joint_length(out), cuts)
+
+
+def simplify_ompl(
+    scene: Scene,
+    path: np.ndarray,
+    max_step: float = DEFAULT_RESOLUTION,
+    budget_s: float = 0.05,
+    seed: int = 0,
+) -> ShortenResult:
+    """OMPL's ``PathSimplifier.simplify`` (vertex reduction, shortcuts, B-spline smoothing,
+    close-vertex collapsing: what ``SimpleSetup.simplifySolution`` gives the RRT-Connect
+    baseline) on a densely free path, with our motion check, for at most ``budget_s``; the
+    result is verified densely (the input returned should that fail)."""
+    t0 = time.perf_counter()
+    original = np.asarray(path, dtype=float)
+    path = _dedupe(original)
+    before = joint_length(path)
+    if len(path) <= 2:
+        return ShortenResult(original, "ompl", 0, time.perf_counter() - t0, before, before, 0)
+    ob, og, ou = _ompl()
+    checker = _Checker(scene, max_step)
+    _seed(ou, seed)
+    space, info, _validator = checker.space_information(ob)
+    info.setup()
+    geometric = og.PathGeometric(info)
+    for posture in path:
+        s = space.allocState()
+        for i in _JOINTS:
+            s[i] = float(posture[i])
+        geometric.append(s)
+    og.PathSimplifier(info).simplify(geometric, float(max(budget_s, 1e-4)))
+    out = np.array(
+        [
+            [geometric.getState(k)[i] for i in _JOINTS]
+            for k in builtins.range(geometric.getStateCount())
+        ]
+    )
+    out[0], out[-1] = original[0], original[-1]
+    _, seg_hit, spent = segment_collisions(scene, out, max_step)
+    checks = checker.checks + spent
+    if seg_hit.any() or joint_length(out) > before:
+        out = original
+    elapsed = time.perf_counter() - t0
+    cuts = int(len(out) < len(path))
+    return ShortenResult(out, "ompl", checks, elapsed, before, joint_length(out), cuts)
+
+
+def shorten_path(
+    scene: Scene,
+    path: np.ndarray,
+    method: str = "shortcut",
+    max_step: float = DEFAULT_RESOLUTION,
+    budget_s: float = 0.05,
+    seed: int = 0,
+) -> ShortenResult:
+    """Shorten a densely free path with ``method`` (:data:`SHORTEN_METHODS`) in ``budget_s``."""
+    if method == "shortcut":
+        return shortcut_path(scene, path, max_step, budget_s, seed)
+    if method == "ompl":
+        return simplify_ompl(scene, path, max_step, budget_s, seed)
+    if method == "none":
+        length = joint_length(path)
+        return ShortenResult(np.asarray(path, dtype=float), "none", 0, 0.0, length, length, 0)
+    raise InputError(f"shorten method {method!r}: expected one of {', '.join(SHORTEN_METHODS)}")

@@ -1,0 +1,130 @@
+"""Shortening benchmark (issue 23): our dense-checked shortcut against OMPL's PathSimplifier on
+the latent planner's own paths, beside RRT-Connect (simplified), in one process.
+
+Run: ``.venv/bin/python benchmarks/shortening.py [--queries 20] [--budgets 0.01 0.03 0.1]``.
+Per test query (every ``--every``-th of data/queries.npz, the first ``--queries``) at the clearance
+margin of ``trajectory.clearance`` (what ``latentcgan plan`` keeps): the planner's path
+(``plan.variant``'s model, ``plan.shorten: none``), then each method and budget on that same
+path: its wall time, joint-space length (rad), TOPP-RA duration (s) and peak jerk (rad/s^3)
+under the ``trajectory`` params; RRT-Connect (OMPL, simplified, seeded) on the same query for
+reference. Medians over the queries and ratios to RRT-Connect; writes
+``benchmarks/results/shortening.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+
+import numpy as np
+import torch
+
+from latentcgan.config import PlanParams, TrajectoryParams, load_section
+from latentcgan.files import load_npz, write_json
+from latentcgan.hardware import machine_description
+from latentcgan.learning.models import load_model
+from latentcgan.motion.planner import Planner
+from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
+from latentcgan.planning.repair import joint_length, plan_ompl, shorten_path, warm_up_ompl
+from latentcgan.world.queries import load_queries
+from latentcgan.world.scene import Condition, Scene
+
+
+def timed(scene, path, params) -> dict:
+    try:
+        traj = time_parameterise(scene, path, params)
+    except TrajectoryError as exc:
+        return {"duration_s": None, "peak_jerk": None, "timing_error": str(exc)}
+    return {"duration_s": traj.duration, "peak_jerk": smoothness(traj)["peak_jerk_rad_s3"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--queries", type=int, default=20)
+    parser.add_argument("--every", type=int, default=16, help="take every n-th test query")
+    parser.add_argument("--budgets", type=float, nargs="+", default=[0.01, 0.03, 0.1])
+    parser.add_argument("--methods", nargs="+", default=["shortcut", "ompl"])
+    parser.add_argument("--out", default="benchmarks/results/shortening.json")
+    parser.add_argument("--note", default="", help="what else ran on the machine")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    plan = load_section("plan", PlanParams)
+    traj_params = load_section("trajectory", TrajectoryParams)
+    model = load_model(f"models/{plan.variant}/model.pt")
+    queries = load_queries("data/queries.npz").of_split("test")
+    depth = load_npz("data/conditions.npz")["depth"]
+    base = Scene()
+    scene = base.with_clearance(traj_params.clearance)
+    planner = Planner(model, dataclasses.replace(plan, shorten="none", timeout_s=5.0), scene)
+    warm_up_ompl()
+    rows = []
+    for q in range(0, len(queries.start), args.every)[: args.queries]:
+        base.set_condition(Condition(*map(float, queries.condition[q])))
+        planner.set_condition(depth=depth[queries.condition_index[q]])
+        start, goal = queries.start[q], queries.goal[q]
+        r = planner.plan(start, goal)
+        if not r.solved:
+            continue
+        row = {"query": int(q), "plan": {"status": r.status, "ms": 1e3 * r.seconds["total"]}}
+        none = timed(scene, r.path, traj_params)
+        row["none"] = {"ms": 0.0, "length": joint_length(r.path), **none}
+        for method in args.methods:
+            for budget in args.budgets:
+                s = shorten_path(scene, r.path, method, planner.dense_max_step, budget, 0)
+                assert scene.path_is_free(s.path, planner.dense_max_step)
+                row[f"{method}@{budget:g}"] = {
+                    "ms": 1e3 * s.seconds,
+                    "length": s.length,
+                    "vertices": len(s.path),
+                    **timed(scene, s.path, traj_params),
+                }
+        t = time.perf_counter()
+        o = plan_ompl(scene, start, goal, "rrtconnect", 5.0, 0)
+        if o.solved:
+            row["rrtconnect"] = {
+                "ms": 1e3 * (time.perf_counter() - t),
+                "solve_ms": 1e3 * o.solve_s,
+                "length": joint_length(o.path),
+                **timed(scene, o.path, traj_params),
+            }
+        rows.append(row)
+        brief = {
+            k: (v["ms"], v.get("length"), v.get("duration_s"))
+            for k, v in row.items()
+            if k != "query"
+        }
+        print(q, brief, flush=True)
+    keys = [k for k in rows[0] if k not in ("query", "plan")] if rows else []
+    both = [r for r in rows if "rrtconnect" in r]
+    summary = {}
+    for k in keys:
+        vals = {
+            f: [r[k][f] for r in both if r[k].get(f) is not None]
+            for f in ("ms", "length", "duration_s", "peak_jerk")
+        }
+        summary[k] = {f"{f}_median": float(np.median(v)) if v else None for f, v in vals.items()}
+        for f in ("length", "duration_s"):
+            pairs = [
+                r[k][f] / r["rrtconnect"][f]
+                for r in both
+                if r[k].get(f) is not None and r["rrtconnect"].get(f)
+            ]
+            ratio = float(np.median(pairs)) if pairs else None
+            summary[k][f"{f}_ratio_to_rrtconnect_median"] = ratio
+    result = {
+        "machine": machine_description(1),
+        "note": args.note,
+        "model": plan.variant,
+        "clearance_m": traj_params.clearance,
+        "queries": len(rows),
+        "summary": summary,
+        "rows": rows,
+    }
+    write_json(args.out, result)
+    print(json.dumps(summary, indent=1))
+
+
+if __name__ == "__main__":
+    main()
