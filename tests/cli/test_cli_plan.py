@@ -208,3 +208,26 @@ def test_identity_model_reconstructs_postures(identity_model):
     theta = np.array([[0.9413, -1.2464, 1.6022, -0.5386, 2.5371, -2.1708]])
     depth = np.ones((60, 80), dtype=np.float32)
     assert np.allclose(m.generate(m.encode(theta, depth), depth), theta, atol=1e-5)
+
+
+@pytest.mark.parametrize("planner", ["latent", "rrtconnect"])
+def test_plan_start_equal_goal_stays_put_and_a_tiny_step_goes_straight(
+    planner, tmp_path, capsys, identity_model
+):
+    """start = goal: a trajectory of one sample, zero duration; a goal within one dense step
+    (0.01 rad per joint): the straight joint segment, timed in a fraction of a second."""
+    shift = [0.005, 0, 0, 0, 0, -0.008]
+    near = ",".join(f"{float(v) + d:.4f}" for v, d in zip(START.split(","), shift, strict=True))
+    for goal, name in ((START, "same"), (near, "near")):
+        out = tmp_path / f"{name}-{planner}.mcap"
+        args = ["plan", "--condition", CONDITION, "--start", START, "--goal", goal]
+        args += ["--planner", planner, "--model", str(identity_model), "--out", str(out)]
+        rc = main(args)
+        printed = capsys.readouterr().out
+        assert rc == 0 and out.stat().st_size > 1000
+        duration = float(printed.split("duration:")[1].split(" s ")[0])
+        samples = int(printed.split("s (")[1].split(" samples")[0])
+        if name == "same":
+            assert duration == 0.0 and samples == 1
+        else:
+            assert 0 < duration < 0.2

@@ -189,7 +189,9 @@ def solve_query(
         plan = latent_planner.plan(start, goal, None if objective == "none" else objective)
         k = plan.candidates
         stages = ["E (start, goal)"]
-        if k == 1:
+        if k == 0:  # start and goal within one dense step: nothing planned (Planner._near)
+            stages = [plan.status]
+        elif k == 1:
             stages.append(f"latent line ({params.steps} waypoints)")
         else:
             which = "line" if plan.candidate == 0 else f"curve {plan.candidate}"
@@ -197,16 +199,20 @@ def solve_query(
                 f"{k} latent curves ({params.steps} waypoints, batched through G), "
                 + (f"{which} free" if plan.free_without_cag else f"none free, {which} to repair")
             )
-        if objective != "none":
+        if objective != "none" and k:
             stages.append(f"Adam on {objective} ({params.iterations} it.)")
-        stages.append("G")
+        if k:
+            stages.append("G")
         if plan.path is None:
             raise PlanningError(
                 f"CAG could not make the generated path collision-free: {plan.status}"
             )
-        stages.append("CAG" + (" (repaired)" if plan.repaired else " (no repair needed)"))
+        if k:
+            stages.append("CAG" + (" (repaired)" if plan.repaired else " (no repair needed)"))
         if plan.status.startswith("direct"):
             stages[-1] = "CAG (" + plan.status + ")"
+        if plan.seconds.get("shorten", 0.0) > 0:
+            stages.append(f"shortened ({params.shorten}, <= {params.shorten_budget_s:g} s)")
         path, planning_s = plan.path, plan.planning_s
         cag_repaired, stretches = plan.repaired, plan.stretches
         latent = plan.latent_path
