@@ -92,20 +92,25 @@ def test_colliding_final_iterate_reverts_to_a_free_one():
     final = optimize_paths(WavyG(), GATES, index, line, "velocity", iterations=30)
     moved = np.abs(final.joint_path - initial).max(axis=(1, 2))
     radius = 0.5 * moved  # the final iterates "collide": they left a ball around the start
-    calls = []
+    seen = []
 
-    def verify(paths):
-        calls.append(len(paths))
-        rows = np.arange(len(paths)) if len(paths) == len(line) else None
-        assert rows is not None or len(paths) <= len(line)
-        dist = np.abs(paths[:, None] - initial[None]).max(axis=(2, 3))  # (m, B)
-        return (dist <= radius[None]).any(axis=1)
+    def verify(paths, rows):  # per path: free while within its radius of its own start
+        seen.append(np.asarray(rows).copy())
+        dist = np.abs(paths - initial[rows]).max(axis=(1, 2))
+        return dist <= radius[rows]
 
-    r = optimize_paths(WavyG(), GATES, index, line, "velocity", iterations=30, verify=verify)
-    assert r.free.all() and r.reverted.all()
-    assert np.all(r.cost <= r.cost_before)
-    assert np.all(np.abs(r.joint_path - initial).max(axis=(1, 2)) <= radius + 1e-9)
-    assert (r.cost < r.cost_before).any()  # an earlier iterate kept some of the improvement
+    def verify_batch(paths):  # the same check without ``rows``: always the whole batch
+        assert len(paths) == len(line)
+        return verify(paths, np.arange(len(paths)))
+
+    for check in (verify, verify_batch):
+        seen.clear()
+        r = optimize_paths(WavyG(), GATES, index, line, "velocity", iterations=30, verify=check)
+        assert r.free.all() and r.reverted.all()
+        assert np.all(r.cost <= r.cost_before)
+        assert np.all(np.abs(r.joint_path - initial).max(axis=(1, 2)) <= radius + 1e-9)
+        assert (r.cost < r.cost_before).any()  # an earlier iterate kept some of the improvement
+        assert len(seen) >= 2
     never = optimize_paths(
         WavyG(), GATES, index, line, "velocity", iterations=10,
         verify=lambda p: np.zeros(len(p), bool),

@@ -34,6 +34,7 @@ sum ||v|| (sqrt(||v||^2 + 1e-10), smooth at rest), or a user callable
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from collections.abc import Callable
@@ -55,7 +56,9 @@ OBJECTIVES = ("velocity", "acceleration", "jerk", "mix", "length")
 FORMS = ("basis", "waypoints")
 METHODS = ("lbfgs", "adam")
 #: A dense collision check: joint paths (B, T, 6) radians (numpy) -> (B,) bool, True = free.
-Verify = Callable[[np.ndarray], np.ndarray]
+#: It may take a keyword ``rows`` (m,): then the fallback passes only the m paths it needs
+#: and their rows in the batch (to look up each one's condition); see :func:`_verified`.
+Verify = Callable[..., np.ndarray]
 
 BOX = "sigmoid"
 _EDGE = 1e-4  # the initial curve is clamped to [_EDGE, 1 - _EDGE] before the logit
@@ -229,7 +232,8 @@ def optimize_paths(
         free = np.ones(n, dtype=bool)
         reverted = np.zeros(n, dtype=bool)
         if verify is not None:
-            free = _verified(verify, joint_array(theta), n)
+            joint = joint_array(theta)
+            free = _verified(verify, joint)
             if not free.all():
                 z_best, obj, theta, reverted = _fall_back(
                     np.flatnonzero(~free), snapshots, z_best, obj, theta, free, z0, total0,
@@ -253,11 +257,31 @@ def optimize_paths(
     )
 
 
-def _verified(verify: Verify, joint: np.ndarray, n: int) -> np.ndarray:
-    free = np.asarray(verify(joint), dtype=bool).reshape(-1)
-    if free.shape != (n,):
-        raise InputError(f"verify returned shape {free.shape}: expected ({n},) booleans")
+def _verified(verify: Verify, joint: np.ndarray, rows=None, batch=None) -> np.ndarray:
+    """``verify`` on paths ``joint`` (m, T, 6), the rows ``rows`` (m,) of the batch ``batch``
+    (B, T, 6) (None: the whole batch). A verify with a ``rows`` keyword gets them (so it can
+    look up each path's condition); otherwise it gets a full batch of B in which the other
+    rows hold a motionless path (their first waypoint repeated: cheap to check), and only the
+    wanted verdicts are kept."""
+    if _takes_rows(verify):
+        out = verify(joint, rows=np.arange(len(joint)) if rows is None else np.asarray(rows))
+    elif rows is None:
+        out = verify(joint)
+    else:
+        full = np.repeat(batch[:, :1], joint.shape[1], axis=1)
+        full[rows] = joint
+        out = np.asarray(verify(full), dtype=bool).reshape(-1)[rows]
+    free = np.asarray(out, dtype=bool).reshape(-1)
+    if free.shape != (len(joint),):
+        raise InputError(f"verify returned shape {free.shape}: expected ({len(joint)},) booleans")
     return free
+
+
+def _takes_rows(verify) -> bool:
+    try:
+        return "rows" in inspect.signature(verify).parameters
+    except (TypeError, ValueError):  # a builtin without a signature
+        return False
 
 
 def _fall_back(bad, snapshots, z, obj, theta, free, z0, total0, evaluate, verify):
@@ -266,6 +290,7 @@ def _fall_back(bad, snapshots, z, obj, theta, free, z0, total0, evaluate, verify
     cost, else the start if it is free, else the kept iterate (still colliding). Updates
     ``free`` in place; returns the new z, obj, theta and ``reverted``."""
     z, obj, theta = z.clone(), obj.clone(), theta.clone()
+    batch = joint_array(theta)
     reverted = np.zeros(len(free), dtype=bool)
     pick = []
     if snapshots:
@@ -280,7 +305,7 @@ def _fall_back(bad, snapshots, z, obj, theta, free, z0, total0, evaluate, verify
         ok = np.ones(len(left), bool) if snap is None else (tot <= total0[rows]).cpu().numpy()
         if ok.any():
             f = np.zeros(len(left), dtype=bool)
-            f[ok] = _verified(verify, joint_array(th[torch.as_tensor(ok)]), int(ok.sum()))
+            f[ok] = _verified(verify, joint_array(th[torch.as_tensor(ok)]), left[ok], batch)
             for i in np.flatnonzero(f):
                 b = left[i]
                 z[b] = (z0 if snap is None else snap)[b]
