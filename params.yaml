@@ -220,6 +220,11 @@ plan:
   repair: auto
   repair_max_stretches: 2
   repair_budget_s: 0.05
+  # plan(objective=...) (issue 22): basis form + L-BFGS within a wall-clock budget per query
+  optimize_form: basis
+  optimize_bases: 8
+  optimize_iterations: 20
+  optimize_budget_s: 0.2
 # Sample trajectories (config.ExportParams): exports/*.mcap and logs/rerun/export/*.rrd.
 export:
   conditions: 3

@@ -544,8 +544,30 @@ class PlanParams:
     """``repair: auto``: time CAG may spend on the stretches before the direct RRT-Connect (s;
     about one RRT-Connect solve here, so the worst case is the candidates + CAG's budget + one
     RRT-Connect call)."""
+    optimize_form: str = "basis"
+    """How ``plan(objective=...)`` optimises the chosen candidate (issue 22,
+    ``planning.path_optimizer``): ``basis`` (ours: the curve plus ``optimize_bases`` smooth
+    sine bases per latent dimension, L-BFGS) or ``waypoints`` (the paper: Adam on every
+    interior waypoint, ``iterations`` steps at lr 3e-4)."""
+    optimize_bases: int = 8
+    """Sine bases per latent dimension of the ``basis`` form."""
+    optimize_iterations: int = 20
+    """L-BFGS iterations of the ``basis`` form (it stops earlier when converged)."""
+    optimize_budget_s: float = 0.2
+    """Wall-clock budget of the optimisation per query (s); it stops at the last completed
+    iterate, then the result is densely verified (a colliding one falls back)."""
 
     def validate(self) -> None:
+        if self.optimize_form not in ("basis", "waypoints"):
+            raise InputError(
+                f"params key plan.optimize_form={self.optimize_form!r}: expected basis or waypoints"
+            )
+        if self.optimize_bases < 1 or self.optimize_iterations < 0:
+            raise InputError("params keys plan.optimize_bases >= 1, optimize_iterations >= 0")
+        if not self.optimize_budget_s > 0:
+            raise InputError(
+                f"params key plan.optimize_budget_s={self.optimize_budget_s}: expected > 0"
+            )
         if self.steps < 2 or self.iterations < 0 or not self.timeout_s > 0:
             raise InputError("params keys plan.steps >= 2, iterations >= 0, timeout_s > 0")
         if self.candidates < 1:
