@@ -9,12 +9,16 @@ curves (the straight line and K - 1 quadratic Bézier curves, ``latent.candidate
 and the check in two rounds over the coarse waypoints (every 8th and the last): every 32nd
 of all K curves (one G call, one check call), then the other coarse waypoints of those still
 free (one G call, one check call); the survivors ranked under the query's objective on their
-coarse waypoints (objective None: shortest in joint space), G on their full curves (4 per
-call, best first) and ``repair.check_candidates`` (the remaining waypoints with an early exit,
-then the dense check) until one is free: the best free one. K = 1 is the paper's planner
-exactly (G on the line's T codes, then the check). CAG runs only when no candidate is free,
-from the one with the fewest colliding waypoints seen. With an objective, Adam runs from the
-chosen candidate, then CAG.
+coarse waypoints (objective None: shortest in joint space), G on the full curves of the
+first ``plan.dense_candidates`` of them (the best alone, then 4 per call) and
+``repair.check_candidates`` (the remaining waypoints, then the dense check, each with an early
+exit) until one is free: the best free one. K = 1 is the paper's planner exactly (G on the
+line's T codes, then the check). The repair runs only when no candidate is free, from the one
+with the fewest colliding waypoints seen, under ``plan.repair`` (``auto``: CAG within
+``repair_budget_s`` and ``repair_max_stretches``, else a direct start -> goal RRT-Connect).
+With an objective, the optimiser runs from the chosen candidate, then the repair. Objective
+None or ``length``: the final path is shortened (``plan.shorten``, within
+``shorten_budget_s``). Start and goal within one dense step: the straight joint segment.
 
 The condition features of E and G (conv branch + FC_obs gates) are computed once in
 :meth:`Planner.set_condition` and kept, with the scene, for every query at that condition;
@@ -135,6 +139,7 @@ class Planner:
         self.dense_max_step = dense_max_step
         self.stride = 8  # coarse waypoints: every 8th (and the last), checked first
         self.survivor_batch = 4  # full curves generated per G call among coarse survivors
+        self.first_batch = 1  # ... but the best ranked alone first (most often the one free)
         self.depth: np.ndarray | None = None
         self.condition_s = 0.0  # wall time of the last set_condition's features
         self._gates: dict[str, list[torch.Tensor]] = {}
@@ -210,9 +215,10 @@ class Planner:
         if self.model is None:
             return x.clamp(0.0, 1.0)
         gates = self._gates["encoder"]
-        with torch.no_grad():
+        with torch.inference_mode():  # no autograd bookkeeping (E and G ~10 % faster here)
             z = self._nets["encoder"].forward_features(x.to(gates[0].device), gates, self._pair)
-        return z.clamp(0.0, 1.0).cpu()
+            z = z.clamp(0.0, 1.0).cpu()
+        return z.clone()  # a normal tensor again: Adam may start from curves built on it
 
     def generate(self, latent: torch.Tensor) -> np.ndarray:
         """(K, T, 6) joint paths (rad) of latent curves (K, T, 6), one G call for all codes."""
@@ -220,11 +226,11 @@ class Planner:
             return unscale_joints(latent.double().clamp(0.0, 1.0).numpy())
         gates = self._gates["generator"]
         k = len(latent)
-        with torch.no_grad():
+        with torch.inference_mode():
             theta = generate_paths(
                 self._nets["generator"], latent.to(gates[0].device), gates, self._index_of(k)
             )
-        return joint_array(theta)
+            return joint_array(theta)
 
     def propose(
         self, start, goal, objective=None, candidates: int | None = None, need_path: bool = True
@@ -234,11 +240,12 @@ class Planner:
         K = 1: G on the line's T codes, then the check (the paper's planner). K > 1: G once on
         the coarse waypoints (every ``stride``-th and the last) of all K curves and those checked
         in one call; the candidates free there are ranked under the objective on their coarse
-        waypoints, and G runs on the full curves of those survivors, ``survivor_batch`` per
-        call best first, until ``repair.check_candidates`` finds a densely free one (the best
-        free one in the ranking). When none is free, the full
-        path of the fewest-colliding candidate is generated (skipped with ``need_path=False``:
-        then ``path`` is None and only ``ends`` is known).
+        waypoints, and G runs on the full curves of the first ``params.dense_candidates``
+        survivors (the best alone, then ``survivor_batch`` per call, best first), until
+        ``repair.check_candidates`` finds a densely free one (the best free one in the ranking
+        among them). When none is free, the fewest-colliding of those generated in full is
+        the one to repair (with no survivor: the fewest-colliding of all, generated then;
+        skipped with ``need_path=False``: then ``path`` is None and only ``ends`` is known).
         """
         self._need_condition()
         k = self.params.candidates if candidates is None else int(candidates)
@@ -283,8 +290,9 @@ class Planner:
             survivors = [c for c in ranked_alive if colliding[c] == 0]
             survivors = survivors[: self.params.dense_candidates]  # the rest: seldom free
             chosen, path, made = None, None, {}
-            for lo in range(0, len(survivors), self.survivor_batch):
-                batch = survivors[lo : lo + self.survivor_batch]  # best ranked first
+            cuts = [0, *range(self.first_batch, len(survivors), self.survivor_batch)]
+            for lo, hi in zip(cuts, [*cuts[1:], len(survivors)], strict=True):
+                batch = survivors[lo:hi]  # best ranked first
                 tg = time.perf_counter()
                 full = self.generate(latent[batch])  # one G call per batch of survivors
                 t_gen += time.perf_counter() - tg
