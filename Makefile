@@ -7,7 +7,7 @@ PROFILE ?=
 export DVC_NO_ANALYTICS := 1
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: repro test lint bench install experiment experiments-report system-packages screenshots plots train-ddp
+.PHONY: repro pipeline test lint bench install experiment experiments-report system-packages screenshots plots train-ddp
 
 # Debian packages the product needs: Mesa's EGL and software rasteriser, for MuJoCo's off-screen
 # render of the scene figure (src/latentcgan/world/render.py). Installed when missing and root.
@@ -33,14 +33,28 @@ system-packages:
 
 install: system-packages $(BIN)/.installed
 
-## make repro [PROFILE=tiny|paper|quick] [JOBS=2]: run every DVC stage (default: the CPU profile in
-## params.yaml); the stale train@<variant> stages run JOBS at a time (one core each), recorded in
-## dvc.lock by `dvc commit` (src/latentcgan/experiments/parallel_train.py), then `dvc repro` the rest
+## make repro [JOBS=2]: run every stale DVC stage in this checkout with params.yaml (the CPU
+## profile): the data stages, the train@<variant> stages JOBS at a time (one core each,
+## src/latentcgan/experiments/parallel_train.py), then the other stages JOBS at a time in
+## dependency order (parallel_stages.py), each recorded in dvc.lock by `dvc commit` as `dvc repro`
+## records it; a last `dvc repro` finds nothing left to do.
+## make repro PROFILE=tiny|quick|paper: the same in the profile's own workspace .profiles/<name>/
+## (profile_workspace.py); this checkout's models/, reports/, metrics/, dvc.lock and params.yaml
+## stay as they are. The report: .profiles/<name>/reports/REPORT.md (printed at the end).
 JOBS ?= 2
 repro: install
-	@if [ -n "$(PROFILE)" ]; then $(BIN)/python -m latentcgan.config apply profiles/$(PROFILE).yaml; fi
+ifeq ($(PROFILE),)
+	@$(MAKE) --no-print-directory pipeline
+else
+	PYTHONPATH=src $(BIN)/python -m latentcgan.experiments.profile_workspace prepare $(PROFILE)
+	@$(MAKE) --no-print-directory -C .profiles/$(PROFILE) pipeline VENV=$(abspath $(VENV))
+	@PYTHONPATH=src $(BIN)/python -m latentcgan.experiments.profile_workspace report $(PROFILE)
+endif
+
+pipeline:
 	$(BIN)/dvc repro conditions collect path_targets
 	PYTHONPATH=src $(BIN)/python -m latentcgan.experiments.parallel_train --jobs $(JOBS)
+	PYTHONPATH=src $(BIN)/python -m latentcgan.experiments.parallel_stages --jobs $(JOBS)
 	$(BIN)/dvc repro
 
 ## make train-ddp NPROC=2 VARIANT=full [TORCHRUN='--nnodes 2 --nproc_per_node 8 --rdzv_backend c10d

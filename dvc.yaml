@@ -1,9 +1,11 @@
-# Every command imports the package from this checkout (PYTHONPATH=src), not from wherever it
-# was pip-installed: queued DVC experiments run in temporary copies of the repository and must
-# run their own code.
+# Every command runs under pipeline/python.sh: the project's interpreter (.venv/bin/python of
+# the checkout, however dvc was started: `.venv/bin/dvc repro`, an activated venv, make) with
+# this copy's own src/ on PYTHONPATH, not the package from wherever it was pip-installed: DVC
+# experiments and `make repro PROFILE=...` run in copies of the repository and must run their
+# own code.
 stages:
   conditions:
-    cmd: PYTHONPATH=src python pipeline/conditions.py
+    cmd: sh pipeline/python.sh pipeline/conditions.py
     deps:
       - pipeline/conditions.py
       - src/latentcgan/world/scene.py
@@ -13,7 +15,7 @@ stages:
     outs:
       - data/conditions.npz
   collect:
-    cmd: PYTHONPATH=src python pipeline/collect.py
+    cmd: sh pipeline/python.sh pipeline/collect.py
     deps:
       - pipeline/collect.py
       - src/latentcgan/world/scene.py
@@ -31,7 +33,7 @@ stages:
   train:
     foreach: [full, no_map, no_col, flow_pathdistill]
     do:
-      cmd: PYTHONPATH=src python pipeline/train.py ${item}
+      cmd: sh pipeline/python.sh pipeline/train.py ${item}
       deps:
         - pipeline/train.py
         - src/latentcgan/learning/train.py
@@ -53,19 +55,25 @@ stages:
         - train
         - variants
       outs:
-        # committed to git (cache: false, < 1 MB each), so a fresh clone can plan at once
+        # committed to git (cache: false, < 1 MB each), so a fresh clone can plan at once;
+        # persist: DVC does not delete the shipped weights before the run, so a failing
+        # training leaves them in place (train writes model.pt atomically when it is done)
         - models/${item}/model.pt:
             cache: false
+            persist: true
         # persist: an interrupted run resumes (checkpoints/) and its DVCLive curves continue
         - logs/train/${item}:
             persist: true
       metrics:
+        # persist too: the shipped model's figures stay beside it when a run fails
         - metrics/train/${item}.json:
             cache: false
+            persist: true
         - metrics/timings/train/${item}.json:
             cache: false
+            persist: true
   queries:
-    cmd: PYTHONPATH=src python pipeline/queries.py
+    cmd: sh pipeline/python.sh pipeline/queries.py
     deps:
       - pipeline/queries.py
       - src/latentcgan/world/queries.py
@@ -83,7 +91,7 @@ stages:
           cache: false
   path_targets:
     # Issue 11, path distillation: targets for train.lambda_path (unused while it is 0).
-    cmd: PYTHONPATH=src python pipeline/path_targets.py
+    cmd: sh pipeline/python.sh pipeline/path_targets.py
     deps:
       - pipeline/path_targets.py
       - src/latentcgan/planning/bezier.py
@@ -101,7 +109,7 @@ stages:
   evaluate:
     foreach: [full, no_map, no_col, flow_pathdistill]
     do:
-      cmd: PYTHONPATH=src python pipeline/evaluate.py ${item}
+      cmd: sh pipeline/python.sh pipeline/evaluate.py ${item}
       deps:
         - pipeline/evaluate.py
         - src/latentcgan/experiments/evaluation.py
@@ -133,7 +141,7 @@ stages:
     # Issue 11: Table 1's K columns, the first free of the line and K - 1 latent Bezier curves
     foreach: [full, no_map, no_col, flow_pathdistill]
     do:
-      cmd: PYTHONPATH=src python pipeline/curves.py ${item}
+      cmd: sh pipeline/python.sh pipeline/curves.py ${item}
       deps:
         - pipeline/curves.py
         - src/latentcgan/experiments/curves.py
@@ -158,7 +166,7 @@ stages:
             cache: false
   curves_joint:
     # the same in the scaled joint space (G = E = identity): no model
-    cmd: PYTHONPATH=src python pipeline/curves.py joint_space
+    cmd: sh pipeline/python.sh pipeline/curves.py joint_space
     deps:
       - pipeline/curves.py
       - src/latentcgan/experiments/curves.py
@@ -180,7 +188,7 @@ stages:
       - metrics/timings/curves/joint_space.json:
           cache: false
   table1:
-    cmd: PYTHONPATH=src python pipeline/table1.py
+    cmd: sh pipeline/python.sh pipeline/table1.py
     deps:
       - pipeline/table1.py
       - src/latentcgan/experiments/evaluation.py
@@ -191,7 +199,7 @@ stages:
       - reports/table1.md:
           cache: false
   optimize:
-    cmd: PYTHONPATH=src python pipeline/optimize.py
+    cmd: sh pipeline/python.sh pipeline/optimize.py
     deps:
       - pipeline/optimize.py
       - src/latentcgan/experiments/stage_inputs.py
@@ -230,7 +238,7 @@ stages:
   timing:
     # Wall-clock timings: metrics/timing.json records the machine; rerun with
     # `dvc repro -f timing` (or --no-run-cache) to measure afresh instead of restoring.
-    cmd: PYTHONPATH=src python pipeline/timing.py
+    cmd: sh pipeline/python.sh pipeline/timing.py
     deps:
       - pipeline/timing.py
       - src/latentcgan/experiments/stage_inputs.py
@@ -268,7 +276,7 @@ stages:
   export:
     # Sample trajectories (src/latentcgan/experiments/sample_exports.py): every test query of the first
     # export.conditions test conditions, straight latent line and optimised, CAG, TOPP-RA.
-    cmd: PYTHONPATH=src python pipeline/export.py
+    cmd: sh pipeline/python.sh pipeline/export.py
     deps:
       - pipeline/export.py
       - src/latentcgan/experiments/sample_exports.py
@@ -299,7 +307,7 @@ stages:
       - metrics/timings/export.json:
           cache: false
   report:
-    cmd: PYTHONPATH=src python pipeline/report.py
+    cmd: sh pipeline/python.sh pipeline/report.py
     deps:
       - pipeline/report.py
       - src/latentcgan/experiments/report.py

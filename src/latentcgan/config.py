@@ -3,7 +3,8 @@
 Every stage loads only the sections it reads (the keys ``dvc.yaml`` lists for it). Unknown keys,
 missing sections and wrong types fail before any heavy work with a message naming the key.
 Profiles (``profiles/<name>.yaml``) are partial overlays merged into ``params.yaml`` by
-``python -m latentcgan.config apply profiles/<name>.yaml`` (what ``make repro PROFILE=...`` runs).
+``python -m latentcgan.config apply profiles/<name>.yaml`` (``make repro PROFILE=...`` merges it
+into its own workspace's copy instead: ``experiments/profile_workspace.py``).
 """
 
 from __future__ import annotations

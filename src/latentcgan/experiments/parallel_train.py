@@ -2,7 +2,7 @@
 
 ``dvc repro`` runs one stage at a time, and one training uses one core (``train.threads: 1``),
 so on this 2-core machine half the CPU would idle through the longest part of ``make repro``.
-This runs each stale train stage's own command (``PYTHONPATH=src python pipeline/train.py
+This runs each stale train stage's own command (``sh pipeline/python.sh pipeline/train.py
 <variant>``, exactly what ``dvc repro`` would run) in up to ``--jobs`` worker processes, longest
 first, and then ``dvc commit``\\ s each finished stage, so that ``dvc.lock`` holds the same hashes
 a sequential ``dvc repro`` would have written (training is seeded and single-threaded: the bytes
@@ -73,11 +73,12 @@ def costs(variants: list[str]) -> dict[str, float]:
 def run_one(variant: str) -> tuple[str, int, float, Path]:
     log = Path("checkpoints") / variant / "train.log"
     log.parent.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "PYTHONPATH": "src"}
+    # the stage's own command (dvc.yaml), run by this interpreter (pipeline/python.sh)
+    env = {"LATENTCGAN_PYTHON": sys.executable, **os.environ}
     start = time.perf_counter()
     with open(log, "w") as f:
         rc = subprocess.run(
-            [sys.executable, "pipeline/train.py", variant],
+            ["sh", "pipeline/python.sh", "pipeline/train.py", variant],
             stdout=f,
             stderr=subprocess.STDOUT,
             env=env,

@@ -1,0 +1,31 @@
+#!/bin/sh
+# The interpreter of every DVC stage (dvc.yaml: `sh pipeline/python.sh pipeline/<stage>.py ...`):
+# the project's own, whichever way dvc was started (`.venv/bin/dvc repro`, `dvc repro` in an
+# activated venv, `make repro`), with this copy's own src/ first on PYTHONPATH (DVC experiments
+# and `make repro PROFILE=...` run in copies of the repository and must run their own code).
+#
+# Which interpreter: $LATENTCGAN_PYTHON if set; else the nearest .venv/bin/python in this
+# repository or a folder above it (a DVC experiment's temporary copy sits in .dvc/tmp/exps/ of
+# the checkout, a profile's workspace in .profiles/<name>/); else `python` (then `python3`) on
+# PATH, e.g. a copy outside the checkout run with the venv on PATH.
+root=$(cd "$(dirname "$0")/.." && pwd) || exit 1
+py=${LATENTCGAN_PYTHON:-}
+if [ -z "$py" ]; then
+    dir=$root
+    while :; do
+        if [ -x "$dir/.venv/bin/python" ]; then
+            py=$dir/.venv/bin/python
+            break
+        fi
+        [ "$dir" = / ] && break
+        dir=$(dirname "$dir")
+    done
+fi
+if [ -z "$py" ]; then
+    py=$(command -v python || command -v python3) || {
+        echo "error: pipeline/python.sh: no .venv/bin/python in $root or above it and no" \
+            "python on PATH; run \`make install\` or set LATENTCGAN_PYTHON" >&2
+        exit 127
+    }
+fi
+PYTHONPATH=$root/src exec "$py" "$@"
