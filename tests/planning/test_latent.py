@@ -15,6 +15,7 @@ from latentcgan.planning.latent import (
     cost_terms,
     latent_line,
     optimize_latent_paths,
+    path_lengths,
     plan_latent,
 )
 
@@ -66,6 +67,8 @@ def test_each_objective_lowers_its_cost_with_ends_unchanged(model, depth, object
     if objective == "mix":
         c0 = before["v"] + 0.5 * before["a"] + 0.5 * before["j"]
         c1 = after["v"] + 0.5 * after["a"] + 0.5 * after["j"]
+    elif objective == "length":
+        c0, c1 = path_lengths(line.joint_path), path_lengths(opt.joint_path)
     else:
         c0, c1 = before[COST_KEY[objective]], after[COST_KEY[objective]]
     assert c1 < c0

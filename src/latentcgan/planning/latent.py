@@ -8,7 +8,8 @@ z_g, every waypoint projected back into the latent cube [0, 1]^6 after each step
 
 Built-in costs (v_t = theta_t - theta_{t-1}, a and j likewise, radians per step):
 ``velocity`` sum ||v||^2, ``acceleration`` sum ||a||^2, ``jerk`` sum ||j||^2 and
-``mix`` sum ||v||^2 + alpha sum ||a||^2 + beta sum ||j||^2 (paper: alpha = beta = 0.5).
+``mix`` sum ||v||^2 + alpha sum ||a||^2 + beta sum ||j||^2 (paper: alpha = beta = 0.5) and
+``length`` sum ||v|| (issue 22; sqrt(||v||^2 + 1e-10), smooth at rest).
 A user cost is any callable ``cost(theta (T, 6) torch radians) -> scalar tensor``.
 
 An optional **collision term** uses the discriminator: D scores free data postures high, so
@@ -32,7 +33,8 @@ import torch
 from latentcgan.errors import InputError
 from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, scale_joints
 
-OBJECTIVES = ("velocity", "acceleration", "jerk", "mix")
+OBJECTIVES = ("velocity", "acceleration", "jerk", "mix", "length")
+_LENGTH_EPS = 1e-10  # sqrt(||v||^2 + eps): the length's gradient stays finite at rest
 #: A user-supplied cost: joint path (T, 6) in radians (torch, differentiable) -> scalar tensor.
 PathCost = Callable[[torch.Tensor], torch.Tensor]
 
@@ -80,6 +82,9 @@ def objective_cost(
         return j
     if objective == "mix":
         return v + alpha * a + beta * j
+    if objective == "length":
+        step = theta[:, 1:] - theta[:, :-1]
+        return torch.sqrt((step**2).sum(-1) + _LENGTH_EPS).sum(-1)
     raise InputError(
         f"objective {objective!r}: expected one of {', '.join(OBJECTIVES)} or a callable"
     )

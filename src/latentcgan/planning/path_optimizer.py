@@ -44,6 +44,7 @@ import numpy as np
 import torch
 
 from latentcgan.errors import InputError
+from latentcgan.planning.latent import OBJECTIVES as LATENT_OBJECTIVES
 from latentcgan.planning.latent import (
     generate_paths,
     joint_array,
@@ -52,7 +53,7 @@ from latentcgan.planning.latent import (
 )
 from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
 
-OBJECTIVES = ("velocity", "acceleration", "jerk", "mix", "length")
+OBJECTIVES = LATENT_OBJECTIVES  # velocity, acceleration, jerk, mix, length
 FORMS = ("basis", "waypoints")
 METHODS = ("lbfgs", "adam")
 #: A dense collision check: joint paths (B, T, 6) radians (numpy) -> (B,) bool, True = free.
@@ -62,7 +63,6 @@ Verify = Callable[..., np.ndarray]
 
 BOX = "sigmoid"
 _EDGE = 1e-4  # the initial curve is clamped to [_EDGE, 1 - _EDGE] before the logit
-_LENGTH_EPS = 1e-10
 _FALLBACKS = 4  # earlier iterates tried per colliding path (spread over the run), then the start
 
 
@@ -96,13 +96,7 @@ def path_cost(
     objective, theta: torch.Tensor, alpha: float = 0.5, beta: float = 0.5
 ) -> torch.Tensor:
     """Per-path cost (B,) of joint paths ``theta`` (B, T, 6) radians (see the module doc)."""
-    if isinstance(objective, str) and objective == "length":
-        v = theta[:, 1:] - theta[:, :-1]
-        return torch.sqrt((v**2).sum(-1) + _LENGTH_EPS).sum(-1)
-    if isinstance(objective, str) and objective not in OBJECTIVES:
-        raise InputError(
-            f"objective {objective!r}: expected one of {', '.join(OBJECTIVES)} or a callable"
-        )
+    check_objective(objective)
     return objective_cost(objective, theta, alpha, beta)
 
 
@@ -456,7 +450,7 @@ def _paper_adam(
         gates,
         index.cpu().numpy(),
         z0,
-        objective=objective if objective != "length" else _length_cost,
+        objective=objective,
         iterations=iterations,
         lr=lr,
         alpha=alpha,
@@ -468,8 +462,3 @@ def _paper_adam(
     )
     z = torch.as_tensor(res.latent_path, dtype=torch.float32, device=z0.device)
     return z, res.iterations, False, list(res.history), []
-
-
-def _length_cost(theta: torch.Tensor) -> torch.Tensor:
-    v = theta[1:] - theta[:-1]
-    return torch.sqrt((v**2).sum(-1) + _LENGTH_EPS).sum()
