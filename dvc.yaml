@@ -245,6 +245,7 @@ stages:
       - src/latentcgan/hardware.py
       - src/latentcgan/experiments/timing_race.py
       - src/latentcgan/motion/planner.py
+      - src/latentcgan/motion/trajectory.py
       - src/latentcgan/planning/latent.py
       - src/latentcgan/planning/repair.py
       - src/latentcgan/recording/episodes.py
@@ -256,7 +257,14 @@ stages:
       - models/${plan.variant}/model.pt
     params:
       - timing
+      - trajectory
       - plan.variant
+      - plan.dense_candidates
+      - plan.shorten
+      - plan.shorten_budget_s
+      - plan.repair
+      - plan.repair_max_stretches
+      - plan.repair_budget_s
     outs:
       - reports/table3.md:
           cache: false

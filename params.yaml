@@ -189,6 +189,7 @@ timing:
   threads: 1
   candidates: 16
   candidate_seed: 0
+  time_trials: 1
 # Time parameterisation (config.TrajectoryParams): TOPP-RA under the UR5e limits, 500 Hz samples.
 trajectory:
   velocity_limit: 3.141592653589793

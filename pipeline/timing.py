@@ -1,6 +1,6 @@
 """DVC stage `timing`: Table 3 (ours vs OMPL RRT / RRT-Connect) and the cost-growth plot."""
 
-from latentcgan.config import TimingParams
+from latentcgan.config import PlanParams, TimingParams, TrajectoryParams, load_section
 from latentcgan.experiments.stage_inputs import load_stage_inputs
 from latentcgan.experiments.timing_race import (
     condition_feature_stats,
@@ -21,7 +21,11 @@ if __name__ == "__main__":
     run = load_stage_inputs("timing", "timing", TimingParams)
     params, model, queries = run.params, run.model, run.queries
     rows = select_queries(queries, params.queries_per_pair)
-    trials, features_s = run_timing(model, run.scene, queries, run.depth, rows, params)
+    plan = load_section("plan", PlanParams)
+    trajectory = load_section("trajectory", TrajectoryParams)
+    trials, features_s = run_timing(
+        model, run.scene, queries, run.depth, rows, params, plan, trajectory
+    )
     machine = machine_description(params.threads)
     metrics = summarize(trials, queries, params)
     growth = growth_rows(trials)

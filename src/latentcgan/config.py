@@ -707,12 +707,17 @@ class TimingParams:
     (Table 3 also shows "Ours w/o CAG" at K = 1, the paper's straight line)."""
     candidate_seed: int = 0
     """Seed of the candidates' Bézier control points."""
+    time_trials: int = 1
+    """Trials per (query, method) whose path TOPP-RA times for Table 3's duration and peak jerk
+    (outside the clocks; ~0.2 s each); 0 = none."""
 
     def validate(self) -> None:
         if self.candidates < 1:
             raise InputError(f"params key timing.candidates={self.candidates}: expected >= 1")
         if self.queries_per_pair is not None and self.queries_per_pair < 1:
             raise InputError("params key timing.queries_per_pair: expected null or >= 1")
+        if self.time_trials < 0:
+            raise InputError("params key timing.time_trials: expected >= 0")
         if self.trials < 1 or self.steps < 2 or self.threads < 1 or self.shortcut_margin < 0:
             raise InputError(
                 "params keys timing.trials >= 1, steps >= 2, threads >= 1, shortcut_margin >= 0"
@@ -835,6 +840,52 @@ def load_variants(path: str | Path = PARAMS_FILE) -> dict[str, dict]:
         from_mapping(TrainParams, f"variants.{name}", {**base, **overrides})
         from_mapping(ModelParams, f"variants.{name}.model", {**base_model, **model})
     return raw
+
+
+def find_checkout(start: str | Path | None = None) -> Path | None:
+    """The latentcgan checkout holding ``start`` (default: the working directory): the nearest
+    folder at or above it with both ``params.yaml`` and ``dvc.yaml``; None outside one."""
+    here = Path.cwd() if start is None else Path(start)
+    for folder in (here.resolve(), *here.resolve().parents):
+        if (folder / PARAMS_FILE).is_file() and (folder / "dvc.yaml").is_file():
+            return folder
+    return None
+
+
+def planning_params(checkout: Path | None) -> tuple[PlanParams, TrajectoryParams]:
+    """The ``plan`` and ``trajectory`` sections of the checkout's ``params.yaml``; outside a
+    checkout the code's defaults (the paper's values, the same as the shipped params.yaml but
+    ``plan.variant``: a checkpoint records its model and training params, not these)."""
+    if checkout is None:
+        return PlanParams(), TrajectoryParams()
+    path = checkout / PARAMS_FILE
+    return load_section("plan", PlanParams, path), load_section(
+        "trajectory", TrajectoryParams, path
+    )
+
+
+def shipped_models() -> Path | None:
+    """``models/`` of the checkout this package runs from (an editable install or
+    ``PYTHONPATH=src``), where the shipped weights are; None for an installed wheel."""
+    root = Path(__file__).resolve().parents[2]
+    return root / "models" if (root / "dvc.yaml").is_file() and (root / "models").is_dir() else None
+
+
+def default_model(checkout: Path | None, flag: str = "--model") -> Path:
+    """``models/<plan.variant>`` of the checkout (the planning stages' variant); outside a
+    checkout :class:`InputError`: one line naming ``flag`` and where the shipped weights are."""
+    if checkout is not None:
+        return checkout / "models" / planning_params(checkout)[0].variant
+    models = shipped_models()
+    if models is not None:
+        variant = planning_params(models.parent)[0].variant
+        where = f"the shipped weights are in {models / variant}"
+    else:
+        where = "the shipped weights are models/<variant>/ of a latentcgan checkout"
+    raise InputError(
+        f"no model: not in a latentcgan checkout here ({Path.cwd()}); pass {flag} "
+        f"(a models/<variant> folder or its model.pt); {where}"
+    )
 
 
 def to_dict(obj) -> dict:

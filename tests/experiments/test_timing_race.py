@@ -10,6 +10,7 @@ import torch
 from latentcgan.config import ModelParams, TimingParams
 from latentcgan.experiments.timing_race import (
     METHODS,
+    TIMED_METHODS,
     condition_feature_stats,
     growth_rows,
     growth_slopes,
@@ -18,6 +19,7 @@ from latentcgan.experiments.timing_race import (
     table3_markdown,
 )
 from latentcgan.learning.models import build_model
+from latentcgan.planning.repair import joint_length
 from latentcgan.world.queries import Queries
 
 # left -> right through the shelf, and upper -> bottom (the CLI test's query)
@@ -49,7 +51,7 @@ def race(scene):
         start_region=np.array(["left", "upper"]),
         goal_region=np.array(["right", "bottom"]),
     )
-    p = TimingParams(trials=1, timeout_s=5.0, cag_timeout_s=5.0, steps=40, candidates=4)
+    p = TimingParams(trials=2, timeout_s=5.0, cag_timeout_s=5.0, steps=40, candidates=4)
     depth = scene.depth_image()[None]
     trials, features = run_timing(m, scene, queries, depth, np.array([0, 1]), p)
     return trials, features, queries, p
@@ -58,8 +60,9 @@ def race(scene):
 def test_every_method_runs_on_every_query_in_order(race):
     trials, features, _, _ = race
     runs = ["ours_wo_cag_k1", "ours_wo_cag", "ours_k1", "ours", "joint_curves", "rrtconnect", "rrt"]
+    runs.append("rrtconnect_solve")
     assert set(runs) | {"ours_only_cag"} == set(METHODS)
-    assert [t.method for t in trials] == runs * 2  # interleaved per query and trial
+    assert [t.method for t in trials] == runs * 4  # interleaved per query and trial
     assert len(features) == 1  # condition features once per condition
     k1 = [t for t in trials if t.method == "ours_wo_cag_k1"]
     assert all(t.detail["candidates"] == 1 and t.detail["candidate"] == 0 for t in k1)
@@ -82,7 +85,38 @@ def test_summary_and_table_have_k_rows_ratios_and_cag_against_rrtconnect(race):
     assert met["cag_vs_rrtconnect"]["ours_failed_rrtconnect_solved"] == 0
     assert met["cag_vs_rrtconnect_k1"]["ours_failed_rrtconnect_solved"] == 0
     assert met["pairs"]["left-right"]["ours_over_rrtconnect_median"] > 0
-    assert met["overall"]["joint_curves"]["trials"] == 2
+    assert met["overall"]["joint_curves"]["trials"] == 4
     table = table3_markdown(met, p, "test")
     assert "Ours w/o CAG, K = 1" in table and "Ours w/o CAG, K = 4" in table
     assert "Joint-space curves, K = 4" in table and "per start-goal pair" in table
+
+
+def test_what_the_user_gets_lengths_durations_jerk_and_ratios(race, scene):
+    """Every successful path has its joint-space length; TOPP-RA timed the first trial of each
+    (query, method) with a whole motion, not the second; the solve-only row is RRT-Connect's
+    unsimplified path (no shorter than the simplified one); the ratios are the medians'."""
+    trials, _, queries, p = race
+    for t in trials:
+        if t.success and t.path is not None:
+            assert t.detail["joint_length_rad"] == pytest.approx(joint_length(t.path))
+        timed = t.success and t.method in TIMED_METHODS and t.trial == 0
+        assert ("duration_s" in t.detail or "timing_error" in t.detail) == timed
+        if "duration_s" in t.detail:
+            assert t.detail["duration_s"] > 0 and t.detail["peak_jerk_rad_s3"] > 0
+    by = {(t.method, t.query, t.trial): t for t in trials}
+    for q in (0, 1):
+        solve, simple = by[("rrtconnect_solve", q, 0)], by[("rrtconnect", q, 0)]
+        assert solve.detail["solve_s"] <= solve.time_s
+        assert simple.detail["joint_length_rad"] <= solve.detail["joint_length_rad"] + 1e-9
+    met = summarize(trials, queries, p)
+    ours, ref = met["overall"]["ours"], met["overall"]["rrtconnect"]
+    ratio = met["ratios_to_rrtconnect"]["ours"]
+    assert ratio["duration_median"] == pytest.approx(
+        ours["duration_s"]["median"] / ref["duration_s"]["median"]
+    )
+    assert ratio["time_mean"] == pytest.approx(ours["time_ms"]["mean"] / ref["time_ms"]["mean"])
+    assert met["ratios_to_rrtconnect"]["rrtconnect"]["joint_length_median"] == 1.0
+    met.update(machine="test", growth_slopes={}, condition_features_ms={})
+    table = table3_markdown(met, p, "test")
+    assert "What the user gets" in table and "RRT Connect, solve only" in table
+    assert f"{ours['duration_s']['median']:.2f} ({ratio['duration_median']:.2f})" in table

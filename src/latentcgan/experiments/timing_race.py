@@ -24,6 +24,14 @@ Every method runs on the same test queries, in one process, on the same machine,
   curves in scaled joint space) and the same check: does the learned space buy anything?
 - **RRT**, **RRT-Connect**: :func:`repair.plan_ompl`, seeded per trial, ``timeout_s`` cap =
   failure; time = setup + solve + simplification (as MoveIt reports it).
+- **RRT-Connect, solve only**: the same call without OMPL's simplification (its raw path).
+
+"Ours" and "Ours, K = 1" answer with the ``plan`` section's repair policy and shortening
+(``plan.repair``, ``plan.shorten``: what ``latentcgan plan`` does). What the user gets, beside
+success and planning time: joint-space length (rad) of every path, and for the first
+``time_trials`` trials of each (query, method) in :data:`TIMED_METHODS` the TOPP-RA duration
+and peak jerk under the ``trajectory`` params (outside every clock; the race keeps no clearance
+margin, so TOPP-RA's is 0 here too); the ratios of each to RRT-Connect's (medians).
 
 Times are wall-clock (``time.perf_counter``) of the planner call alone: the depth image is
 loaded, the scene moved to the condition and the networks' condition features computed (once
@@ -37,14 +45,17 @@ trials (how much collision checking a sampling planner needed there).
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from latentcgan.config import PlanParams, TimingParams
+from latentcgan.config import PlanParams, TimingParams, TrajectoryParams
 from latentcgan.hardware import resolve_device
 from latentcgan.motion.planner import Planner
-from latentcgan.planning.repair import plan_ompl, warm_up_ompl
+from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
+from latentcgan.planning.repair import joint_length, plan_ompl, warm_up_ompl
 from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType
 from latentcgan.world.queries import Queries
 from latentcgan.world.scene import Condition, Scene
@@ -58,7 +69,10 @@ METHODS = (
     "joint_curves",
     "rrt",
     "rrtconnect",
+    "rrtconnect_solve",
 )
+#: Methods whose paths are whole motions (exact start to exact goal): TOPP-RA times them.
+TIMED_METHODS = ("ours_k1", "ours", "rrt", "rrtconnect", "rrtconnect_solve")
 METHOD_LABELS = {
     "ours_wo_cag_k1": "Ours w/o CAG, K = 1",
     "ours_wo_cag": "Ours w/o CAG",
@@ -68,6 +82,7 @@ METHOD_LABELS = {
     "ours": "Ours",
     "rrt": "RRT",
     "rrtconnect": "RRT Connect",
+    "rrtconnect_solve": "RRT Connect, solve only",
 }
 #: The paper's six start-goal pairs (its order) and region names as in ``regions.REGIONS``.
 PAIRS = (
@@ -189,9 +204,12 @@ class LatentTimer:
     """Ours (K candidates, w/o and with CAG), Ours at K = 1, and the joint-space-curves baseline,
     all through :class:`motion.planner.Planner` with the race's checker and caps."""
 
-    def __init__(self, model, params: TimingParams, scene: Scene):
+    def __init__(
+        self, model, params: TimingParams, scene: Scene, plan_params: PlanParams | None = None
+    ):
         self.params = p = params
-        plan = PlanParams(
+        plan = dataclasses.replace(  # repair policy and shortening from plan_params
+            plan_params or PlanParams(),
             steps=p.steps,
             timeout_s=p.cag_timeout_s,
             seed=p.seed,
@@ -264,6 +282,7 @@ class LatentTimer:
                 "generator_s": sec["generator"],
                 "check_s": sec["check"],
                 "cag_s": sec["cag"],
+                "shorten_s": sec.get("shorten", 0.0),
                 "cag_needed": r.status != "free",
                 "candidate": r.candidate,
                 "stretches": r.stretches,
@@ -272,8 +291,19 @@ class LatentTimer:
         )
 
 
-def ompl_trial(scene: Scene, planner: str, start, goal, q: int, trial: int, p: TimingParams):
-    """One RRT / RRT-Connect trial; the returned path is re-verified densely (outside the clock)."""
+def ompl_trial(
+    scene: Scene,
+    planner: str,
+    start,
+    goal,
+    q: int,
+    trial: int,
+    p: TimingParams,
+    method: str | None = None,
+    simplify: bool | None = None,
+):
+    """One RRT / RRT-Connect trial; the returned path is re-verified densely (outside the clock).
+    ``simplify`` None: ``p.simplify``; ``method``: the row (default: ``planner``)."""
     r = plan_ompl(
         scene,
         start,
@@ -283,11 +313,11 @@ def ompl_trial(scene: Scene, planner: str, start, goal, q: int, trial: int, p: T
         seed=p.seed + trial,
         range=p.range,
         resolution=p.resolution,
-        simplify=p.simplify,
+        simplify=p.simplify if simplify is None else simplify,
     )
     verified = r.solved and scene.path_is_free(r.path, p.dense_max_step)
     return Trial(
-        planner,
+        method or planner,
         q,
         trial,
         bool(verified),
@@ -299,17 +329,51 @@ def ompl_trial(scene: Scene, planner: str, start, goal, q: int, trial: int, p: T
     )
 
 
+def add_motion_figures(
+    scene: Scene, trials: list[Trial], p: TimingParams, trajectory: TrajectoryParams
+) -> None:
+    """Outside every clock: the joint-space length of each successful trial's path and, for its
+    first ``p.time_trials`` trials in :data:`TIMED_METHODS`, the TOPP-RA duration and peak jerk
+    (``trajectory`` params, clearance 0: the race's checker keeps no margin); into ``detail``."""
+    params = dataclasses.replace(trajectory, clearance=0.0)
+    for t in trials:
+        if not t.success or t.path is None:
+            continue
+        t.detail["joint_length_rad"] = joint_length(t.path)
+        if t.method not in TIMED_METHODS or t.trial >= p.time_trials:
+            continue
+        t0 = time.perf_counter()
+        try:
+            traj = time_parameterise(scene, t.path, params)
+        except TrajectoryError as exc:
+            t.detail["timing_error"] = str(exc)
+            continue
+        t.detail["duration_s"] = traj.duration
+        t.detail["peak_jerk_rad_s3"] = smoothness(traj)["peak_jerk_rad_s3"]
+        t.detail["toppra_s"] = time.perf_counter() - t0
+
+
 def run_timing(
-    model, scene: Scene, queries: Queries, depth: np.ndarray, rows: np.ndarray, p: TimingParams
+    model,
+    scene: Scene,
+    queries: Queries,
+    depth: np.ndarray,
+    rows: np.ndarray,
+    p: TimingParams,
+    plan_params: PlanParams | None = None,
+    trajectory: TrajectoryParams | None = None,
 ) -> tuple[list[Trial], list[float]]:
     """Every method on every selected query, trial by trial, interleaved (same load for all).
 
+    ``plan_params``: the planner's repair policy and shortening (default ``PlanParams()``);
+    ``trajectory``: TOPP-RA's params for the motion figures (:func:`add_motion_figures`).
     Returns the trials and the wall times (s) of the condition features, one per condition.
     """
     device = resolve_device(p.device, "timing.device")
     for net in (model.generator, model.encoder, model.discriminator):
         net.to(device)
-    timer = LatentTimer(model, p, scene)
+    timer = LatentTimer(model, p, scene, plan_params)
+    trajectory = trajectory or TrajectoryParams()
     trials: list[Trial] = []
     features_s: list[float] = []
     # warm-up outside the record: first torch calls and OMPL's import are slow
@@ -326,6 +390,7 @@ def run_timing(
             current = queries.condition_index[q]
             features_s.append(timer.set_condition(depth[current]))
         start, goal = queries.start[q], queries.goal[q]
+        first = len(trials)
         for k in range(p.trials):
             trials.append(timer.without_cag(scene, start, goal, q, k, "ours_wo_cag_k1"))
             trials.append(timer.without_cag(scene, start, goal, q, k, "ours_wo_cag"))
@@ -334,6 +399,10 @@ def run_timing(
             trials.append(timer.without_cag(scene, start, goal, q, k, "joint_curves"))
             trials.append(ompl_trial(scene, "rrtconnect", start, goal, q, k, p))
             trials.append(ompl_trial(scene, "rrt", start, goal, q, k, p))
+            trials.append(
+                ompl_trial(scene, "rrtconnect", start, goal, q, k, p, "rrtconnect_solve", False)
+            )
+        add_motion_figures(scene, trials[first:], p, trajectory)  # at this query's condition
     return trials, features_s
 
 
@@ -353,6 +422,33 @@ def _ratio(blocks: dict) -> float | None:
     """Median time of Ours / median of RRT-Connect (successful trials), None without both."""
     a, b = blocks["ours"]["time_ms"]["median"], blocks["rrtconnect"]["time_ms"]["median"]
     return a / b if a is not None and b else None
+
+
+#: What the user gets, per method: (metrics block key, statistic) of each figure.
+USER_FIGURES = {
+    "time_median": ("time_ms", "median"),
+    "time_mean": ("time_ms", "mean"),
+    "flange_length_median": ("length_m", "median"),
+    "joint_length_median": ("joint_length_rad", "median"),
+    "duration_median": ("duration_s", "median"),
+    "peak_jerk_median": ("peak_jerk_rad_s3", "median"),
+}
+
+
+def ratios_to_rrtconnect(blocks: dict) -> dict:
+    """Method -> figure -> the method's figure / RRT-Connect's (None without both), and the
+    success rates' ratio."""
+    ref = blocks["rrtconnect"]
+    out = {}
+    for m, b in blocks.items():
+        row = {}
+        for name, (key, stat) in USER_FIGURES.items():
+            a, r = b[key][stat], ref[key][stat]
+            row[name] = a / r if a is not None and r else None
+        a, r = b["success_rate"], ref["success_rate"]
+        row["success"] = a / r if a is not None and r else None
+        out[m] = row
+    return out
 
 
 def condition_feature_stats(seconds: list[float]) -> dict:
@@ -381,6 +477,14 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
             "solve_only_ms": _stats(
                 [1e3 * t.detail["solve_s"] for t in ok if "solve_s" in t.detail]
             ),
+            "joint_length_rad": _stats(
+                [t.detail["joint_length_rad"] for t in ok if "joint_length_rad" in t.detail]
+            ),
+            "duration_s": _stats([t.detail["duration_s"] for t in ok if "duration_s" in t.detail]),
+            "peak_jerk_rad_s3": _stats(
+                [t.detail["peak_jerk_rad_s3"] for t in ok if "peak_jerk_rad_s3" in t.detail]
+            ),
+            "timing_failures": int(sum("timing_error" in t.detail for t in ok)),
         }
 
     out: dict = {"pairs": {}, "overall": {}}
@@ -438,6 +542,10 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
             sum(t.path is not None and not t.detail["dense_verified"] for t in mine)
         )
     out["ours_over_rrtconnect_median"] = _ratio(out["overall"])
+    out["ratios_to_rrtconnect"] = ratios_to_rrtconnect(out["overall"])
+    toppra = [t.detail["toppra_s"] for t in trials if "toppra_s" in t.detail]
+    out["toppra_s_total"] = float(np.sum(toppra))
+    out["timed_per_query_method"] = p.time_trials
     out["queries"] = len({t.query for t in trials})
     out["trials_per_query"] = p.trials
     return out
@@ -525,6 +633,50 @@ def _cell_len(b: dict) -> str:
     return "–" if s["mean"] is None else f"{s['mean']:.2f} ± {s['sd']:.2f}"
 
 
+def _num(x, fmt: str) -> str:
+    return "–" if x is None else format(x, fmt)
+
+
+def user_figures_markdown(metrics: dict, p: TimingParams) -> list[str]:
+    """Table 3's "what the user gets" section: per method the success rate, planning time,
+    path lengths, TOPP-RA duration and peak jerk (medians), each beside its ratio to
+    RRT-Connect's."""
+    ratios = metrics["ratios_to_rrtconnect"]
+    lines = [
+        "",
+        "## What the user gets (overall)",
+        "",
+        "Medians over the successful trials (time also its mean); in brackets the ratio to "
+        "RRT-Connect's (simplified, as MoveIt gives it). Joint-space length = the sum of the "
+        "path's segment norms (rad). Duration and peak jerk: TOPP-RA under the `trajectory` "
+        f"params (no clearance margin, as the race's checker), for the first {p.time_trials} "
+        "trial(s) of every query and method that gives a whole motion (the rows without CAG "
+        "give none); outside every clock.",
+        "",
+        "| Method | Success (%) | Time median (ms) | Time mean (ms) | Flange length (m) | "
+        "Joint length (rad) | Duration (s) | Peak jerk (rad/s³) | timing failures |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def cell(b, r, key, stat, ratio, fmt):
+        v = b[key][stat]
+        return "–" if v is None else f"{format(v, fmt)} ({_num(r[ratio], '.2f')})"
+
+    for m in METHODS:
+        b, r = metrics["overall"][m], ratios[m]
+        sr = "–" if b["success_rate"] is None else f"{b['success_rate']:.1f}"
+        lines.append(
+            f"| {_label(m, p)} | {sr} | {cell(b, r, 'time_ms', 'median', 'time_median', '.1f')} | "
+            f"{cell(b, r, 'time_ms', 'mean', 'time_mean', '.1f')} | "
+            f"{cell(b, r, 'length_m', 'median', 'flange_length_median', '.2f')} | "
+            f"{cell(b, r, 'joint_length_rad', 'median', 'joint_length_median', '.2f')} | "
+            f"{cell(b, r, 'duration_s', 'median', 'duration_median', '.2f')} | "
+            f"{cell(b, r, 'peak_jerk_rad_s3', 'median', 'peak_jerk_median', '.0f')} | "
+            f"{b['timing_failures']} |"
+        )
+    return lines
+
+
 def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
     """reports/table3.md: ours beside the paper's figures, per pair and overall."""
     lines = [
@@ -594,6 +746,7 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         lines.append(
             f"| {_label(m, p)} | {sr} ({b['trials']}) | {_cell_time(b)} | {_cell_len(b)} | {ptxt} |"
         )
+    lines += user_figures_markdown(metrics, p)
     ratio = metrics["ours_over_rrtconnect_median"]
 
     def breakdown(bd: dict) -> str:
