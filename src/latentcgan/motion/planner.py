@@ -44,8 +44,8 @@ from latentcgan.planning.latent import (
     condition_gates,
     generate_paths,
     joint_array,
-    optimize_latent_paths,
 )
+from latentcgan.planning.path_optimizer import optimize_paths
 from latentcgan.planning.repair import (
     cag_repair,
     check_candidates,
@@ -108,7 +108,9 @@ class PlanResult:
     seconds: dict[str, float] = field(default_factory=dict)
     """Wall times (s): ``encoder``, ``generator``, ``check``, ``optimize``, ``cag``, ``total``."""
     cost: float | None = None
-    """Adam's final objective cost (None without an objective)."""
+    """The optimised path's objective cost (None without an objective)."""
+    cost_before: float | None = None
+    """The chosen candidate's objective cost before the optimisation (None without one)."""
 
     @property
     def solved(self) -> bool:
@@ -342,7 +344,8 @@ class Planner:
         """Plan start -> goal (postures (6,) rad) at the current condition; see the module doc.
 
         ``objective``: None (the straight line / the shortest free candidate), a name of
-        ``latent.OBJECTIVES`` or a user cost (Adam, ``params.iterations`` steps). ``seed`` and
+        ``latent.OBJECTIVES`` or a user cost (``path_optimizer.optimize_paths`` with the params'
+        ``optimize_*`` keys; ``result.cost_before`` / ``result.cost``). ``seed`` and
         ``timeout_s`` override the params' CAG seed and cap.
         """
         from latentcgan.world.scene import validate_postures
@@ -362,17 +365,32 @@ class Planner:
         generated, latent_path, cost = prop.path, prop.latent[k], None
         free = prop.free
         t1 = time.perf_counter()
+        cost_before = None
         if objective is not None and self.model is not None:
-            opt = optimize_latent_paths(
-                self.model.generator,
+            basis = p.optimize_form == "basis"  # else the paper's Adam on the waypoints
+
+            def dense_free(paths):  # (1, T, 6) -> (1,): the planner's dense check
+                return np.array(
+                    [not segment_collisions(self.scene, paths[0], self.dense_max_step)[1].any()]
+                )
+
+            opt = optimize_paths(
+                self._nets["generator"],
                 self._gates["generator"],
                 self._index_of(1),
                 latent_path[None],
-                objective=objective,
-                iterations=p.iterations,
+                objective,
+                form=p.optimize_form,
+                bases=p.optimize_bases,
+                method="lbfgs" if basis else "adam",
+                iterations=p.optimize_iterations if basis else p.iterations,
+                lr=1.0 if basis else 3e-4,
+                budget_s=p.optimize_budget_s,
+                verify=dense_free if free else None,  # a colliding start goes to the repair
             )
-            generated, latent_path, cost = opt.joint_path[0], opt.latent_path[0], float(opt.cost[0])
-            free = False  # Adam moved it: CAG checks it afresh
+            generated, latent_path = opt.joint_path[0], opt.latent_path[0]
+            cost_before, cost = float(opt.cost_before[0]), float(opt.cost[0])
+            free = free and bool(opt.free[0])
         seconds["optimize"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         path, checks = None, prop.checks
@@ -422,6 +440,7 @@ class Planner:
             checks=checks,
             seconds=seconds,
             cost=cost,
+            cost_before=cost_before,
         )
 
     def _repair_options(self, shortened: bool) -> dict:

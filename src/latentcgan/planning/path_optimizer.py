@@ -4,18 +4,21 @@
 curve z(t) from z(0) to z(1) (ends fixed), many paths as one batch. Two forms of the curve:
 
 - ``basis`` (ours): the initial curve plus ``bases`` smooth functions per latent dimension,
-  z(t) = sigmoid(logit z_0(t) + sum_k c_k sin(k pi t)); the coefficients c (B, K, 6) are the
-  parameters. Every basis function is zero at the ends, the sigmoid keeps the curve inside the
-  latent cube [0, 1]^6 without the dead gradients of a clamp, and c = 0 is the initial curve.
-- ``waypoints`` (the paper): every interior waypoint is a parameter. With ``method="adam"`` it
-  is ``latent.optimize_latent_paths`` (projected Adam, cosine schedule) as the paper has it.
+  z(t) = z_0(t) + sigmoid(u_0(t) + sum_k c_k k^-p sin(k pi t)) - sigmoid(u_0(t)), u_0 = logit
+  z_0; the coefficients c (B, K, 6) are the parameters. Every basis function is zero at the
+  ends; the sigmoid keeps the curve in the latent cube [0, 1]^6 without a clamp's dead
+  gradients; c = 0 is the initial curve exactly; k^-p, p the objective's order of difference
+  (:data:`ORDER`), flattens the coefficients' Hessian (sum ||d^p sin(k pi t)||^2 ~ k^2p).
+- ``waypoints``: every interior waypoint is a parameter (a logit offset with L-BFGS). With
+  ``method="adam"`` it is the paper's ``latent.optimize_latent_paths`` (projected Adam, cosine
+  schedule), as it was.
 
-Step rules: ``lbfgs`` (``torch.optim.LBFGS`` with a strong-Wolfe line search, one LBFGS
-iteration per outer iteration) or ``adam``. The batch loss is the sum over paths of each path's
-cost divided by its initial cost, so each path's gradient is its own (scaled to its size) and a
-shared line search is not dominated by the roughest path. Outer iterations stop at
-``iterations``, when the relative improvement of that loss falls below ``tol`` (``converged``),
-or before an iteration the wall-clock ``budget_s`` would not fit (the last completed iterate).
+Step rules: ``lbfgs`` (``torch.optim.LBFGS``, strong-Wolfe line search, history 10) or
+``adam``. The batch loss is the sum over paths of each path's cost divided by its initial
+cost, so each path's gradient is its own (scaled to its size) and a shared line search is not
+dominated by the roughest path. Iterations stop at ``iterations``, when an iteration improves
+that loss by less than ``tol`` relatively (``converged``; L-BFGS's first, a probe step, is not
+judged), or before an evaluation the wall-clock ``budget_s`` would not fit.
 
 Each path keeps its best iterate (lowest cost seen, line-search trials included), so its
 returned cost never exceeds its initial cost. With ``verify`` (the real dense collision check)
@@ -61,7 +64,6 @@ METHODS = ("lbfgs", "adam")
 #: and their rows in the batch (to look up each one's condition); see :func:`_verified`.
 Verify = Callable[..., np.ndarray]
 
-BOX = "sigmoid"
 _EDGE = 1e-4  # the initial curve is clamped to [_EDGE, 1 - _EDGE] before the logit
 _FALLBACKS = 4  # earlier iterates tried per colliding path (spread over the run), then the start
 
@@ -316,28 +318,26 @@ ORDER = {"velocity": 1, "length": 1, "acceleration": 2, "mix": 1, "jerk": 3}
 
 
 def _curve(form: str, z0: torch.Tensor, bases: int, order: int = 1):
-    """(initial parameters, params -> latent curve (B, T, 6)) of a form (not the paper's Adam)."""
+    """(initial parameters, params -> latent curve (B, T, 6)) of a form (not the paper's Adam).
+
+    z = z0 + sigmoid(logit z0 + offset) - sigmoid(logit z0): exactly z0 at offset 0 (the logit
+    of a clamped z0 need not round-trip), inside the cube up to the clamp's 1e-4 otherwise."""
     n, steps, _ = z0.shape
     u0 = torch.logit(z0.clamp(_EDGE, 1 - _EDGE))
-    ends = (z0[:, :1], z0[:, -1:])
+    s0 = torch.sigmoid(u0)
+
+    def through(offset):  # (B, T, 6) logit offsets -> latent curve with the exact ends
+        z = (z0 + (torch.sigmoid(u0 + offset) - s0)).clamp(0.0, 1.0)
+        return torch.cat([z0[:, :1], z[:, 1:-1], z0[:, -1:]], dim=1)
+
     if form == "basis":
         phi = sine_basis(steps, bases, z0.dtype, z0.device)  # (T, K)
         phi = phi / torch.arange(1, bases + 1, dtype=z0.dtype, device=z0.device) ** order
-
-        def curve(c):  # c (B, K, 6)
-            if BOX == "clamp":
-                z = (z0 + torch.einsum("tk,bkd->btd", phi, c)).clamp(0.0, 1.0)
-                return torch.cat([ends[0], z[:, 1:-1], ends[1]], dim=1)
-            z = torch.sigmoid(u0 + torch.einsum("tk,bkd->btd", phi, c))
-            return torch.cat([ends[0], z[:, 1:-1], ends[1]], dim=1)
-
-        return torch.zeros(n, bases, 6, dtype=z0.dtype, device=z0.device), curve
-
-    def curve(c):  # c (B, T - 2, 6): interior waypoints' logit offsets
-        z = torch.sigmoid(u0[:, 1:-1] + c)
-        return torch.cat([ends[0], z, ends[1]], dim=1)
-
-    return torch.zeros(n, steps - 2, 6, dtype=z0.dtype, device=z0.device), curve
+        c0 = torch.zeros(n, bases, 6, dtype=z0.dtype, device=z0.device)
+        return c0, lambda c: through(torch.einsum("tk,bkd->btd", phi, c))  # c (B, K, 6)
+    zero = torch.zeros(n, 1, 6, dtype=z0.dtype, device=z0.device)
+    c0 = torch.zeros(n, steps - 2, 6, dtype=z0.dtype, device=z0.device)
+    return c0, lambda c: through(torch.cat([zero, c, zero], dim=1))  # c (B, T - 2, 6)
 
 
 class _OutOfBudget(Exception):
@@ -378,7 +378,9 @@ def _run(evaluate, z0, obj0, total0, form, bases, method, iterations, lr, tol, b
 
     def closure():
         elapsed = time.perf_counter() - t0
-        if budget_s is not None and evals[0] and elapsed * (evals[0] + 1) / evals[0] > budget_s:
+        if budget_s is not None and (
+            elapsed >= budget_s or (evals[0] and elapsed * (evals[0] + 1) / evals[0] > budget_s)
+        ):
             raise _OutOfBudget
         n = opt.state[c].get("n_iter", 0) if method == "lbfgs" else iteration[0]
         if n >= 3 and n not in by_iteration and tol > 0:  # L-BFGS's first step is a probe

@@ -1,0 +1,78 @@
+"""Planner.plan(objective=...) with path_optimizer (issue 22): the criterion before and after,
+the budget, a densely free result, a user criterion, and the paper's form as an option."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from latentcgan.config import ModelParams, PlanParams
+from latentcgan.errors import InputError
+from latentcgan.learning.models import build_model
+from latentcgan.motion.planner import Planner
+from latentcgan.world.scene import Condition
+
+# clear of the shelf: the tiny flow's candidates for it are free, so the result is verified
+START = np.array([0.0, -1.57, 0.0, -1.57, 0.0, 0.0])
+GOAL = np.array([-0.8, -1.2, 0.6, -1.2, 0.8, 0.5])
+CONDITION = Condition(0.65, 0.0, 0.55)
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+@pytest.fixture(scope="module")
+def flow():
+    """A tiny flow G (E = G^-1) bent away from the identity, so its latent lines are curved."""
+    params = ModelParams(
+        conv_channels=(2,) * 5, obs_width=8, kind="flow", flow_transforms=2, flow_bins=4,
+        flow_hidden=(8,), flow_context=4,
+    )  # fmt: skip
+    m = build_model(params, seed=2)
+    with torch.no_grad():
+        gen = torch.Generator().manual_seed(0)
+        for p in m.generator.parameters():
+            p.add_(0.3 * torch.randn(p.shape, generator=gen))
+    return m
+
+
+def planner_for(model, scene, **params) -> Planner:
+    p = PlanParams(steps=40, candidates=4, timeout_s=20.0, **params)
+    planner = Planner(model, p, scene)
+    planner.set_condition(CONDITION)
+    return planner
+
+
+@pytest.mark.parametrize("objective", ["velocity", "jerk", "mix"])
+def test_objective_lowers_the_criterion_and_stays_free(flow, scene, objective):
+    planner = planner_for(flow, scene, optimize_budget_s=5.0)
+    plain = planner.plan(START, GOAL)
+    result = planner.plan(START, GOAL, objective=objective)
+    assert plain.cost is None and plain.cost_before is None
+    assert result.solved and scene.path_is_free(result.path, max_step=0.01)
+    assert result.free_without_cag and result.status == "free"  # verified: no repair needed
+    assert result.cost < result.cost_before
+    assert result.seconds["optimize"] > 0
+
+
+def test_a_user_criterion_converges_in_the_planner(flow, scene):
+    def low_wrist(theta):  # (T, 6) radians: joint 5 near 0.1 rad, smoothly
+        return ((theta[:, 4] - 0.1) ** 2).sum() + ((theta[1:] - theta[:-1]) ** 2).sum()
+
+    planner = planner_for(flow, scene, optimize_budget_s=5.0, optimize_iterations=40)
+    result = planner.plan(START, GOAL, objective=low_wrist)
+    assert result.solved and result.cost < 0.9 * result.cost_before
+
+
+def test_the_budget_and_the_paper_form(flow, scene):
+    tiny = planner_for(flow, scene, optimize_budget_s=1e-6).plan(START, GOAL, objective="jerk")
+    assert tiny.solved and tiny.cost == tiny.cost_before  # no iteration fitted: the candidate
+    paper = planner_for(flow, scene, optimize_form="waypoints", iterations=5)
+    result = paper.plan(START, GOAL, objective="velocity")
+    assert result.solved and result.cost <= result.cost_before
+
+
+def test_bad_plan_params_raise_input_error():
+    for bad in ({"optimize_form": "spline"}, {"optimize_budget_s": 0.0}, {"optimize_bases": 0}):
+        with pytest.raises(InputError, match="optimize_"):
+            PlanParams(**bad).validate()
