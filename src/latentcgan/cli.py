@@ -135,10 +135,31 @@ def _output_path(text: str, suffix: str, what: str) -> Path:
     return path
 
 
-def _model_file(text: str) -> Path:
+def _model_file(text: str | Path) -> Path:
     """``--model``: a folder holding model.pt (models/<variant>) or the checkpoint itself."""
     path = Path(text)
     return path / "model.pt" if path.is_dir() or path.suffix != ".pt" else path
+
+
+def _plan_model(text: str | None, checkout: Path | None) -> Path:
+    """The checkpoint ``latentcgan plan`` loads: ``--model``, else models/<plan.variant> of the
+    checkout here; a missing one is one line naming ``--model`` and the shipped weights."""
+    from latentcgan.config import default_model, shipped_models
+
+    path = _model_file(text if text is not None else default_model(checkout))
+    if path.is_file():
+        return path
+    models = shipped_models()
+    where = f"the shipped weights are in {models}/<variant>" if models else "see README"
+    if text is None:
+        raise InputError(
+            f"{path}: no such model (plan.variant of {checkout / 'params.yaml'}); pass --model "
+            f"DIR or train it (dvc repro train@{path.parent.name}); {where}"
+        )
+    raise InputError(
+        f"--model {text!r}: no such model (expected a models/<variant> folder or its "
+        f"model.pt); {where}"
+    )
 
 
 def _add_plan(sub) -> None:
@@ -167,22 +188,22 @@ def _add_plan(sub) -> None:
         "--model",
         default=None,
         metavar="DIR",
-        help="model folder or .pt (latent; default: models/<plan.variant of ./params.yaml>, "
-        "else models/full)",
+        help="model folder or .pt (latent; default: models/<plan.variant> of the checkout "
+        "here; needed outside a checkout)",
     )
     p.add_argument("--out", required=True, metavar="FILE.mcap", help="MCAP file to write")
     p.add_argument("--rrd", metavar="FILE.rrd", help="also write a Rerun recording")
     p.add_argument(
-        "--iterations", type=int, default=500, metavar="N", help="Adam iterations (objective)"
+        "--iterations", type=int, metavar="N", help="Adam iterations (objective; plan.iterations)"
     )
-    p.add_argument("--seed", type=int, default=0, help="OMPL seed (RRT-Connect, CAG)")
-    p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="planner time cap")
+    p.add_argument("--seed", type=int, help="OMPL seed (RRT-Connect, CAG; plan.seed)")
+    p.add_argument("--timeout", type=float, metavar="S", help="planner time cap (plan.timeout_s)")
     p.add_argument(
         "--candidates",
         type=int,
         metavar="K",
-        help="candidate latent curves per query (default: plan.candidates' default, 16; "
-        "1 = the straight line alone; latent planner)",
+        help="candidate latent curves per query (plan.candidates; 1 = the straight line "
+        "alone; latent planner)",
     )
     p.add_argument(
         "--threads",
@@ -197,26 +218,21 @@ def _add_plan(sub) -> None:
         type=float,
         default=None,
         metavar="M",
-        help="margin (m) every sample keeps to shelf, floor and pedestal (default 0.01)",
+        help="margin (m) every sample keeps to shelf, floor and pedestal (trajectory.clearance)",
     )
     p.set_defaults(func=_cmd_plan)
-
-
-def _default_model() -> str:
-    """models/<plan.variant> from ./params.yaml (the planning stages' variant), else models/full."""
-    from latentcgan.config import PlanParams, load_section
-
-    try:
-        return f"models/{load_section('plan', PlanParams).variant}"
-    except InputError:
-        return "models/full"
+    p.epilog = (
+        "Defaults of the planning and timing flags: the plan and trajectory sections of the "
+        "params.yaml of the latentcgan checkout the command runs in (outside one: the code's "
+        "defaults, the paper's values)."
+    )
 
 
 def _cmd_plan(args) -> int:
     import dataclasses
     import hashlib
 
-    from latentcgan.config import PlanParams, TrajectoryParams
+    from latentcgan.config import find_checkout, planning_params
     from latentcgan.motion.solve import (
         OBJECTIVES,
         PLANNERS,
@@ -238,20 +254,25 @@ def _cmd_plan(args) -> int:
         raise InputError(f"--objective {args.objective!r}: expected one of {', '.join(OBJECTIVES)}")
     if args.planner == "rrtconnect" and args.objective != "none":
         raise InputError(f"--objective {args.objective}: needs --planner latent")
-    if not (np.isfinite(args.timeout) and args.timeout > 0):
+    if args.timeout is not None and not (np.isfinite(args.timeout) and args.timeout > 0):
         raise InputError(f"--timeout {args.timeout}: expected a positive number of seconds")
-    if args.iterations < 0:
+    if args.iterations is not None and args.iterations < 0:
         raise InputError(f"--iterations {args.iterations}: expected >= 0")
-    if args.candidates is None:
-        args.candidates = PlanParams().candidates
-    if args.candidates < 1:
+    if args.candidates is not None and args.candidates < 1:
         raise InputError(f"--candidates {args.candidates}: expected >= 1")
     if args.threads < 1:
         raise InputError(f"--threads {args.threads}: expected >= 1")
-    traj_params = TrajectoryParams()
+    if args.clearance is not None and not (
+        np.isfinite(args.clearance) and 0 <= args.clearance < 0.15
+    ):
+        raise InputError(f"--clearance {args.clearance}: expected a distance in [0, 0.15) m")
+    # one source of parameters: params.yaml of the checkout here (else the defaults), flags on top
+    checkout = find_checkout()
+    plan_params, traj_params = planning_params(checkout)
+    flags = {"timeout_s": args.timeout, "seed": args.seed, "iterations": args.iterations}
+    flags["candidates"] = args.candidates
+    params = dataclasses.replace(plan_params, **{k: v for k, v in flags.items() if v is not None})
     if args.clearance is not None:
-        if not (np.isfinite(args.clearance) and 0 <= args.clearance < 0.15):
-            raise InputError(f"--clearance {args.clearance}: expected a distance in [0, 0.15) m")
         traj_params = dataclasses.replace(traj_params, clearance=float(args.clearance))
     out = _output_path(args.out, ".mcap", "--out")
     rrd = _output_path(args.rrd, ".rrd", "--rrd") if args.rrd else None
@@ -259,16 +280,10 @@ def _cmd_plan(args) -> int:
     if args.planner == "latent":
         from latentcgan.learning.models import load_model
 
-        model = load_model(_model_file(args.model or _default_model()))
+        model = load_model(_plan_model(args.model, checkout))
     scene = Scene(condition)
     start, goal = check_query(scene, start, goal, traj_params.clearance)
     depth = scene.depth_image()
-    params = PlanParams(
-        timeout_s=float(args.timeout),
-        seed=args.seed,
-        iterations=args.iterations,
-        candidates=args.candidates,
-    )
     planner, cold = None, None
     if model is not None:  # load and warm once, before the clock (first torch calls are slow)
         import torch
@@ -308,6 +323,8 @@ def _cmd_plan(args) -> int:
         f"{args.planner}, objective {args.objective}"
     )
     print(solution.summary())
+    source = f"{checkout / 'params.yaml'}" if checkout else "the defaults (no checkout here)"
+    print(f"params:          plan and trajectory from {source}")
     if cold is not None:
         print(
             f"first call:      {sum(cold.values()) * 1e3:.1f} ms for E, G and the check (cold, "

@@ -263,3 +263,43 @@ def test_degenerate_queries_stay_put_or_go_straight(model, scene):
     assert not bad.solved and "start collides" in bad.status
     farther = START + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.011])  # beyond one dense step
     assert planner.plan(START, farther).candidates == 4  # planned as any query
+
+
+def test_planner_load_takes_the_checkouts_params_and_variant(model, tmp_path, monkeypatch):
+    """Issue 25: Planner.load() as `latentcgan plan`: the plan section and the planning
+    variant of the checkout's params.yaml, a scene keeping trajectory.clearance; outside a
+    checkout the defaults, and no path is one line naming where the shipped weights are."""
+    import shutil
+
+    import yaml
+    from conftest import REPO as repo
+
+    from latentcgan.config import TrajectoryParams
+    from latentcgan.errors import InputError
+    from latentcgan.learning.models import save_model
+
+    root = tmp_path / "checkout"
+    (root / "models/mine").mkdir(parents=True)
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["plan"].update(variant="mine", candidates=3, steps=STEPS)
+    params["trajectory"].update(clearance=0.02)
+    (root / "params.yaml").write_text(yaml.safe_dump(params))
+    shutil.copy(repo / "dvc.yaml", root / "dvc.yaml")
+    save_model(root / "models/mine/model.pt", model)
+    monkeypatch.chdir(root)
+    planner = Planner.load()
+    assert planner.params.candidates == 3 and planner.params.variant == "mine"
+    assert planner.scene.clearance_margin == 0.02
+    planner.set_condition(0.65, 0.0, 0.55)
+    result = planner.plan(START2, GOAL2)
+    assert result.solved and result.candidates == 3
+    explicit = PlanParams(steps=STEPS, candidates=2)
+    assert Planner.load("models/mine", explicit).params == explicit  # given params win
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    outside = Planner.load(root / "models/mine")
+    assert outside.params == PlanParams()
+    assert outside.scene.clearance_margin == TrajectoryParams().clearance
+    with pytest.raises(InputError, match=r"pass a path .*the shipped weights are in"):
+        Planner.load()

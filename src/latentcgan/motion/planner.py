@@ -151,15 +151,24 @@ class Planner:
         self._nets: dict[str, torch.nn.Module] = {}  # E and G with their weights frozen
 
     @classmethod
-    def load(cls, path: str | Path, params: PlanParams | None = None) -> Planner:
-        """A planner for ``models/<variant>`` (a folder holding model.pt) or a checkpoint."""
+    def load(cls, path: str | Path | None = None, params: PlanParams | None = None) -> Planner:
+        """A planner for ``models/<variant>`` (a folder holding model.pt) or a checkpoint; by
+        default the planning variant (``plan.variant``) of the latentcgan checkout here.
+
+        As ``latentcgan plan``: ``params`` default to the ``plan`` section of the checkout's
+        ``params.yaml`` (outside a checkout the code's defaults), and the scene keeps its
+        ``trajectory.clearance`` margin to shelf, floor and pedestal (``config.planning_params``).
+        """
+        from latentcgan.config import default_model, find_checkout, planning_params
         from latentcgan.learning.models import load_model
 
-        p = Path(path)
+        checkout = find_checkout()
+        plan, trajectory = planning_params(checkout)
+        p = Path(path) if path is not None else default_model(checkout, "a path")
         p = p / "model.pt" if p.is_dir() or p.suffix != ".pt" else p
         if not p.is_file():
-            raise InputError(f"model {str(path)!r}: no checkpoint at {p}")
-        return cls(load_model(p), params)
+            raise InputError(f"model {str(path or p.parent)!r}: no checkpoint at {p}")
+        return cls(load_model(p), params or plan, Scene().with_clearance(trajectory.clearance))
 
     # ------------------------------------------------------------------------------ condition
     def set_condition(
