@@ -109,6 +109,16 @@ def test_plan_latent_with_cag_writes_a_verified_trajectory(tmp_path, capsys, ide
     assert "/path/latent/z1" in entities
 
 
+def test_plan_objective_prints_the_criterion_before_and_after(tmp_path, capsys, identity_model):
+    import re
+
+    args = ["plan", "--condition", CONDITION, "--start", START, "--goal", GOAL, "--objective"]
+    args += ["jerk", "--model", str(identity_model), "--out", str(tmp_path / "j.mcap")]
+    assert main(args) == 0
+    found = re.search(r"^jerk: +(\S+) -> (\S+) ", capsys.readouterr().out, re.M)
+    assert found and float(found[2]) <= float(found[1])
+
+
 # case -> (arguments replacing the good ones, a word the one-line error must contain)
 BAD = {
     "start in collision": (["--start", "0,0,0,0,0,0"], "collides"),

@@ -26,7 +26,7 @@ from latentcgan.motion.trajectory import Trajectory, TrajectoryError, densify, t
 from latentcgan.world.scene import Scene, validate_postures
 
 PLANNERS = ("latent", "rrtconnect")
-OBJECTIVES = ("none", "velocity", "acceleration", "jerk", "mix")
+OBJECTIVES = ("none", "velocity", "acceleration", "jerk", "mix", "length")
 
 
 class PlanningError(RuntimeError):
@@ -81,8 +81,17 @@ class Solution:
             cag = f"repaired {self.cag_stretches} colliding stretch(es) with RRT-Connect"
         else:
             cag = "nothing to repair (generated path collision-free)"
-        lines = [
-            f"stages:          {' -> '.join(self.stages)}",
+        lines = [f"stages:          {' -> '.join(self.stages)}"]
+        if "objective_cost" in self.extra:  # the criterion of the latent path (radians, T steps)
+            before, after = (
+                float(self.extra[k]) for k in ("objective_cost_before", "objective_cost")
+            )
+            change = f" ({after / before - 1:+.1%})" if before > 0 else ""
+            lines.append(
+                f"{self.objective + ':':<17}{before:.6g} -> {after:.6g}{change} "
+                "(the generated path before and after the optimiser)"
+            )
+        lines += [
             f"CAG:             {cag}",
             f"duration:        {t.duration:.3f} s ({len(t.time)} samples at "
             f"{t.sample_rate_hz:g} Hz)",
@@ -200,7 +209,13 @@ def solve_query(
                 + (f"{which} free" if plan.free_without_cag else f"none free, {which} to repair")
             )
         if objective != "none" and k:
-            stages.append(f"Adam on {objective} ({params.iterations} it.)")
+            stages.append(
+                f"L-BFGS on {objective} ({params.optimize_bases} bases, <= "
+                f"{params.optimize_iterations} it., {params.optimize_budget_s:g} s)"
+                if params.optimize_form == "basis"
+                else f"Adam on {objective} ({params.iterations} it., <= "
+                f"{params.optimize_budget_s:g} s)"
+            )
         if k:
             stages.append("G")
         if plan.path is None:
@@ -218,6 +233,7 @@ def solve_query(
         latent = plan.latent_path
         if plan.cost is not None:
             extra["objective_cost"] = f"{plan.cost:.6g}"
+            extra["objective_cost_before"] = f"{plan.cost_before:.6g}"
     import toppra  # noqa: F401 - imported before the clock starts (~1 s on first use)
 
     t0 = time.perf_counter()
