@@ -264,6 +264,7 @@ stages:
       - plan.shorten_budget_s
       - plan.repair
       - plan.repair_max_stretches
+      - plan.repair_max_span
       - plan.repair_budget_s
     outs:
       - reports/table3.md:

@@ -220,6 +220,7 @@ plan:
   shorten_budget_s: 0.03
   repair: auto
   repair_max_stretches: 2
+  repair_max_span: 0.5
   repair_budget_s: 0.05
   # plan(objective=...) (issue 22): basis form + L-BFGS within a wall-clock budget per query
   optimize_form: basis

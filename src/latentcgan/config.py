@@ -541,6 +541,10 @@ class PlanParams:
     or ``direct`` (RRT-Connect start -> goal at once)."""
     repair_max_stretches: int = 2
     """``repair: auto``: more colliding stretches than this -> direct RRT-Connect."""
+    repair_max_span: float = 0.5
+    """``repair: auto``: colliding stretches spanning more than this together (rad, the largest
+    joint move between each stretch's free ends, summed) -> direct RRT-Connect (measured: the
+    flow's end stretches span 0.8-2 rad, where a bridge costs what start -> goal does)."""
     repair_budget_s: float = 0.05
     """``repair: auto``: time CAG may spend on the stretches before the direct RRT-Connect (s;
     about one RRT-Connect solve here, so the worst case is the candidates + CAG's budget + one
@@ -587,8 +591,10 @@ class PlanParams:
             )
         if not (self.shorten_budget_s >= 0 and self.repair_budget_s >= 0):
             raise InputError("params keys plan.shorten_budget_s, repair_budget_s: expected >= 0")
-        if self.repair_max_stretches < 0:
-            raise InputError("params key plan.repair_max_stretches: expected >= 0")
+        if self.repair_max_stretches < 0 or not self.repair_max_span >= 0:
+            raise InputError(
+                "params keys plan.repair_max_stretches, repair_max_span: expected >= 0"
+            )
 
 
 @dataclass(frozen=True)

@@ -128,8 +128,12 @@ def test_cag_policy_goes_direct_on_many_stretches_or_an_exhausted_budget(scene):
     assert many.solved and many.status == "direct RRT-Connect after 1 colliding stretches"
     spent = cag_repair(scene, line, seed=0, timeout_s=30.0, stretch_budget_s=0.0)
     assert spent.solved and spent.status.startswith("direct RRT-Connect after timeout")
-    for r in (many, spent):
+    wide = cag_repair(scene, line, seed=0, timeout_s=30.0, max_span=0.0)
+    assert wide.solved and "colliding stretches spanning" in wide.status
+    for r in (many, spent, wide):
         assert np.array_equal(r.path[0], START) and np.array_equal(r.path[-1], GOAL)
         assert scene.path_is_free(r.path, max_step=0.01)
-    kept = cag_repair(scene, line, seed=0, timeout_s=30.0, max_stretches=1, shortcut=False)
+    kept = cag_repair(
+        scene, line, seed=0, timeout_s=30.0, max_stretches=1, max_span=10.0, shortcut=False
+    )
     assert kept.status == "repaired" and scene.path_is_free(kept.path, max_step=0.01)

@@ -459,7 +459,11 @@ class Planner:
         p = self.params
         out = {"shortcut": not shortened, "direct_simplify": not shortened}
         if p.repair == "auto":
-            out.update(max_stretches=p.repair_max_stretches, stretch_budget_s=p.repair_budget_s)
+            out.update(
+                max_stretches=p.repair_max_stretches,
+                max_span=p.repair_max_span,
+                stretch_budget_s=p.repair_budget_s,
+            )
         elif p.repair == "direct":
             out.update(max_stretches=0)
         return out

@@ -362,6 +362,7 @@ def cag_repair(
     direct_reserve: float = 0.5,
     stretch_budget_s: float | None = None,
     max_stretches: int | None = None,
+    max_span: float | None = None,
     shortcut: bool = True,
     direct_simplify: bool = True,
 ) -> CagResult:
@@ -386,7 +387,10 @@ def cag_repair(
     path it got before (same seed; only the cap per attempt is shorter).
 
     Repair policy (issue 23, never much slower than starting over): ``max_stretches`` (None: no
-    limit) sends a path with more colliding stretches straight to the direct RRT-Connect;
+    limit) sends a path with more colliding stretches straight to the direct RRT-Connect, and
+    so does ``max_span`` (rad, None: no limit) when the stretches together span more than that
+    (the sum over stretches of the largest joint move between their free ends: a bridge that
+    long costs about what start -> goal does);
     ``stretch_budget_s`` (None: no limit) bounds the time of all stretch repairs together (from
     the call's start), after which the direct RRT-Connect runs in the time left. ``shortcut``
     False skips OMPL's shortcut of the repaired windows (the caller shortens the whole path);
@@ -452,6 +456,9 @@ def cag_repair(
 
     if max_stretches is not None and len(stretches) > max_stretches and fallback:
         return direct(f"{len(stretches)} colliding stretches")
+    span = sum(float(np.abs(path[b] - path[a]).max()) for a, b in stretches)
+    if max_span is not None and span > max_span and fallback:
+        return direct(f"colliding stretches spanning {span:.2f} rad")
     pieces, windows, last = [], [], 0
     length = 0
     i = 0
