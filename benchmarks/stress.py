@@ -85,7 +85,7 @@ def percentile(values, q):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--queries", type=int, default=300, help="queries (x 2 planners)")
-    parser.add_argument("--model", default="models/full/model.pt")
+    parser.add_argument("--model", default=None, help="default: models/<plan.variant>/model.pt")
     parser.add_argument("--timeout", type=float, default=5.0, help="planner cap per run (s)")
     parser.add_argument("--iterations", type=int, default=100, help="Adam its. (objectives)")
     parser.add_argument("--seed", type=int, default=0)
@@ -108,6 +108,8 @@ def main() -> None:
 
     from latentcgan.learning.models import load_model
 
+    if args.model is None:
+        args.model = f"models/{load_section('plan', PlanParams).variant}/model.pt"
     model = load_model(args.model)
     plan_params = dataclasses.replace(
         load_section("plan", PlanParams), timeout_s=args.timeout, iterations=args.iterations
@@ -151,6 +153,7 @@ def main() -> None:
                 if nearest < margin - 1e-9:
                     problems.append(f"sample at {nearest:.4f} m, under the margin")
                 run["seconds"] = time.perf_counter() - t0
+                run.update(planning_s=sol.planning_s, timing_s=sol.timing_s)
                 if problems:
                     run["outcome"] = "exception"
                     run["reason"] = "exported trajectory fails verification: " + "; ".join(problems)
@@ -205,6 +208,10 @@ def summarise(runs):
     ok = [r for r in runs if r["outcome"] == "verified"]
     if ok:
         out["min_obstacle_distance_m"] = min(r["min_obstacle_distance_m"] for r in ok)
+        for key in ("seconds", "planning_s", "timing_s", "duration_s", "peak_jerk_rad_s3"):
+            values = [r[key] for r in ok]
+            out[f"verified_{key}_median"] = percentile(values, 50)
+            out[f"verified_{key}_mean"] = float(np.mean(values))
     both = [r for r in ok if "duration_s" in r.get("before", {})]
     if both:
         for key in ("peak_jerk_rad_s3", "accel_sign_changes_per_s", "duration_s"):
@@ -216,6 +223,37 @@ def summarise(runs):
         out["duration_ratio_median"] = percentile(ratio, 50)
         out["compared"] = len(both)
     return out
+
+
+def end_to_end_lines(summary: dict) -> list[str]:
+    """Per planner, over its verified runs: end to end (plan + TOPP-RA + verification, what a
+    caller of ``solve_query`` waits for), planning and timing alone, the trajectory's duration
+    and peak jerk (medians, means in brackets), and latent / rrtconnect."""
+    keys = (
+        ("seconds", "end to end (s)"),
+        ("planning_s", "planning (s)"),
+        ("timing_s", "TOPP-RA + checks (s)"),
+        ("duration_s", "trajectory duration (s)"),
+        ("peak_jerk_rad_s3", "peak jerk (rad/s^3)"),
+    )
+    a, b = summary.get("latent", {}), summary.get("rrtconnect", {})
+    if "verified_seconds_median" not in a or "verified_seconds_median" not in b:
+        return []
+    lines = [
+        "",
+        "## End to end per planner (verified runs; median, mean in brackets)",
+        "",
+        "| | latent | rrtconnect | latent / rrtconnect (median) |",
+        "|---|---:|---:|---:|",
+    ]
+    for key, label in keys:
+        ma, mb = a[f"verified_{key}_median"], b[f"verified_{key}_median"]
+        ratio = f"{ma / mb:.2f}" if mb else "-"
+        lines.append(
+            f"| {label} | {ma:.3f} ({a[f'verified_{key}_mean']:.3f}) | "
+            f"{mb:.3f} ({b[f'verified_{key}_mean']:.3f}) | {ratio} |"
+        )
+    return lines
 
 
 def write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_params) -> None:
@@ -271,6 +309,7 @@ def write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_par
             for k in ("seconds_median", "seconds_p95", "seconds_max")
         ]
         lines.append(f"| {name} | " + " | ".join(cells + times) + " |")
+    lines += end_to_end_lines(summary)
     s = summary["all"]
     lines += [
         "",
