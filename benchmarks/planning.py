@@ -13,6 +13,9 @@ path are counted from its layer shapes (2 x multiply-adds) and set against the m
 measured matmul rate (one large float32 GEMM at the same thread count). RRT-Connect runs on the
 same queries in the same process, seeded, with the project's defaults (simplification included).
 
+Issue 23: beside it, the whole ``Planner.plan`` once per query (``plan`` section's repair
+policy and shortening, CAG cap 5 s): median and mean, its shortening, ratios to RRT-Connect.
+
 Issue 12: the per-query cost of the :class:`latentcgan.motion.planner.Planner` (condition
 features cached per condition, one E call, one G call on all K x T codes, the cheap-first
 check), for K = 1 and each ``--candidates`` K, median over the queries of each query's median
@@ -53,7 +56,13 @@ def median_time(fn, repeats: int) -> float:
 
 
 def trunk_flops(net: torch.nn.Module, postures: int) -> int:
-    """2 x multiply-adds of the FC trunk (and its gating products) for ``postures`` inputs."""
+    """2 x multiply-adds of the FC trunk (and its gating products) for ``postures`` inputs. A
+    flow G (no trunk): every linear layer outside the condition branch once per posture (one
+    pass of each hyper network: a lower bound)."""
+    if not hasattr(net, "layers"):
+        feats = {id(m) for m in net.features.modules()}
+        linear = [m for m in net.modules() if isinstance(m, torch.nn.Linear) and id(m) not in feats]
+        return 2 * sum(m.in_features * m.out_features for m in linear) * postures
     macs = sum(layer.in_features * layer.out_features for layer in net.layers)
     macs += net.out.in_features * net.out.out_features
     gated = sum(net.layers[g].out_features for g in net.gate_layers)
@@ -93,13 +102,17 @@ def matmul_rate(threads: int, n: int = 1024, repeats: int = 5) -> float:
 def planner_costs(model, scene, depth, starts, goals, conds, args) -> dict:
     """Per K: median (over queries) of the per-query median wall time of Planner.propose, its
     parts, and the share of queries with a collision-free candidate (no CAG)."""
-    from latentcgan.config import PlanParams
+    import dataclasses
+
+    from latentcgan.config import PlanParams, load_section
     from latentcgan.motion.planner import Planner
 
     out = {}
+    plan = dataclasses.replace(load_section("plan", PlanParams), steps=args.steps, timeout_s=5.0)
     for k in args.candidates:
-        planner = Planner(model, PlanParams(steps=args.steps, candidates=k), scene)
+        planner = Planner(model, dataclasses.replace(plan, candidates=k), scene)
         per, parts, free, feats = [], {"encoder": [], "generator": [], "check": []}, 0, []
+        whole, short = [], []
         last = None
         for i in range(len(starts)):
             if last is None or conds[i] != last or not np.array_equal(depth[i], depth[i - 1]):
@@ -115,7 +128,13 @@ def planner_costs(model, scene, depth, starts, goals, conds, args) -> dict:
             for key in parts:
                 parts[key].append(runs[j].seconds[key])
             free += runs[0].free
+            r = planner.plan(starts[i], goals[i])  # the whole planner, once (repair, shortening)
+            whole.append(r.seconds["total"])
+            short.append(r.seconds.get("shorten", 0.0))
         out[str(k)] = {
+            "plan_median_ms": 1e3 * float(np.median(whole)),
+            "plan_mean_ms": 1e3 * float(np.mean(whole)),
+            "plan_shorten_median_ms": 1e3 * float(np.median(short)),
             "median_ms": 1e3 * float(np.median(per)),
             "mean_ms": 1e3 * float(np.mean(per)),
             "parts_median_ms": {key: 1e3 * float(np.median(v)) for key, v in parts.items()},
@@ -165,7 +184,7 @@ def queries_for(args, scene: Scene):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default="models/full/model.pt")
+    parser.add_argument("--model", default=None, help="default: models/<plan.variant>/model.pt")
     parser.add_argument("--untrained", action="store_true")
     parser.add_argument("--queries", type=int, default=12, help="0 = every test query")
     parser.add_argument("--steps", type=int, default=200)
@@ -174,7 +193,12 @@ def main() -> None:
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 8, 32])
     parser.add_argument("--candidates", type=int, nargs="+", default=[1, 16])
     parser.add_argument("--out", default="benchmarks/results/planning.json")
+    parser.add_argument("--note", default="", help="what else ran on the machine")
     args = parser.parse_args()
+    if args.model is None:
+        from latentcgan.config import PlanParams, load_section
+
+        args.model = f"models/{load_section('plan', PlanParams).variant}/model.pt"
     torch.set_num_threads(args.threads)
     model, model_name = load(args)
     scene = Scene()
@@ -256,9 +280,14 @@ def main() -> None:
     )
     for row in planner_rows.values():
         row["ratio_to_rrtconnect_median"] = row["median_ms"] / rrt_med if rrt_med else None
+        row["plan_ratio_to_rrtconnect_median"] = (
+            row["plan_median_ms"] / rrt_med if rrt_med else None
+        )
+        rrt_mean = float(np.mean([t for t, _, _, ok in rrt if ok])) * 1e3 if rrt_med else None
+        row["plan_ratio_to_rrtconnect_mean"] = row["plan_mean_ms"] / rrt_mean if rrt_mean else None
     result = {
         "planner_per_query": planner_rows,
-        "load": "the other of the machine's 2 cores ran the team's training run throughout",
+        "load": args.note,
         "machine": machine_description(args.threads),
         "model": model_name,
         "queries": nq,
