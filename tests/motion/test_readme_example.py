@@ -23,4 +23,5 @@ def test_readme_planner_example_runs(tmp_path, monkeypatch, capsys):
     torch.set_num_threads(1)
     exec(compile(block, "README.md", "exec"), {})
     out = capsys.readouterr().out
-    assert re.match(r"(free|repaired|direct RRT-Connect)\S* \(\d+, 6\) [\d.]+ ms", out), out
+    status = r"(free|repaired|direct RRT-Connect after [^(]+)"  # the repair policy's reason
+    assert re.match(status + r" \(\d+, 6\) [\d.]+ ms", out), out
