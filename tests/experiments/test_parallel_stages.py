@@ -61,6 +61,9 @@ def test_independent_stages_run_side_by_side_and_are_committed(tmp_path, monkeyp
     lock = yaml.safe_load((repo / "dvc.lock").read_text())["stages"]
     assert set(lock) == {"a", "b", "c"}
     assert lock["c"]["cmd"] == "cat a.out b.out > c.out"
+    assert parallel_stages.run(2, dvc=str(BIN / "dvc"), dry=True) == 0
+    out = capsys.readouterr().out
+    assert "changed: d e\n" in out, out  # (e never ran: no dvc.lock entry)
     # nothing left for the runner once d is fixed... except d and e themselves
     (repo / "dvc.yaml").write_text(
         (repo / "dvc.yaml").read_text().replace("cmd: exit 1", "cmd: echo d > d.out")

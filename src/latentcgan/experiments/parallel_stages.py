@@ -120,8 +120,9 @@ def run_stage(job: StageJob) -> tuple[str, int, float, Path]:
     return job.name, rc, time.perf_counter() - start, log
 
 
-def run(jobs_at_once: int = 2, dvc: str = "dvc") -> int:
-    """Run the stale stages and their downstream ones; 0 when all succeeded, 1 when one failed."""
+def run(jobs_at_once: int = 2, dvc: str = "dvc", dry: bool = False) -> int:
+    """Run the stale stages and their downstream ones; 0 when all succeeded, 1 when one failed.
+    ``dry``: only print them (changed ones first), run nothing."""
     jobs = pipeline()
     with _DVC:
         changed = set(dvc_status(dvc=dvc)) & set(jobs)
@@ -133,6 +134,10 @@ def run(jobs_at_once: int = 2, dvc: str = "dvc") -> int:
         f"parallel_stages: {len(changed)} changed stage(s), {len(todo)} with those downstream, "
         f"{jobs_at_once} at a time"
     )
+    if dry:
+        print("  changed:", *sorted(changed))
+        print("  downstream:", *sorted(todo - changed))
+        return 0
     finished, failed, blocked = set(), [], set()
     pending = set(todo)
     running = {}
@@ -187,12 +192,13 @@ def main(argv: list[str] | None = None) -> int:
         "in dependency order, each `dvc commit`ted when done (as `dvc repro` records it).",
     )
     ap.add_argument("--jobs", type=int, default=2, help="stages at a time (default 2)")
+    ap.add_argument("--dry", action="store_true", help="say what would run, run nothing")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         print(f"error: --jobs: expected >= 1, got {args.jobs}", file=sys.stderr)
         return 2
     try:
-        return run(args.jobs)
+        return run(args.jobs, dry=args.dry)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
