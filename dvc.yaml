@@ -206,6 +206,7 @@ stages:
       - src/latentcgan/hardware.py
       - src/latentcgan/experiments/optimization.py
       - src/latentcgan/planning/latent.py
+      - src/latentcgan/planning/path_optimizer.py
       - src/latentcgan/planning/repair.py
       - src/latentcgan/recording/episodes.py
       - src/latentcgan/learning/models.py
@@ -247,6 +248,7 @@ stages:
       - src/latentcgan/motion/planner.py
       - src/latentcgan/motion/trajectory.py
       - src/latentcgan/planning/latent.py
+      - src/latentcgan/planning/path_optimizer.py
       - src/latentcgan/planning/repair.py
       - src/latentcgan/recording/episodes.py
       - src/latentcgan/learning/models.py
@@ -296,6 +298,7 @@ stages:
       - src/latentcgan/recording/rerun_recordings.py
       - src/latentcgan/recording/solution_files.py
       - src/latentcgan/planning/latent.py
+      - src/latentcgan/planning/path_optimizer.py
       - src/latentcgan/planning/repair.py
       - src/latentcgan/learning/models.py
       - src/latentcgan/world/queries.py

@@ -165,6 +165,11 @@ optimize:
   beta: 0.5
   collision_weight: 1.0
   collision_objective: velocity
+  # our form beside the paper's (issue 22, path_optimizer): the curve + sine bases, L-BFGS
+  basis_bases: 8
+  basis_iterations: 20
+  basis_tol: 0.001
+  basis_collision_weight: 10.0
   dense_max_step: 0.01
   max_queries: null
   batch_paths: null
@@ -217,7 +222,7 @@ plan:
   candidate_seed: 0
   dense_candidates: 4
   shorten: shortcut
-  shorten_budget_s: 0.03
+  shorten_budget_s: 0.04
   repair: auto
   repair_max_stretches: 2
   repair_max_span: 0.5

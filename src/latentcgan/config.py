@@ -532,7 +532,7 @@ class PlanParams:
     """How the found path is shortened (objective none or ``length`` only; issue 23):
     ``shortcut`` (ours: greedy farthest reach + random shortcuts, densely checked), ``ompl``
     (OMPL's PathSimplifier, what RRT-Connect gets) or ``none`` (the paper: CAG's window only)."""
-    shorten_budget_s: float = 0.03
+    shorten_budget_s: float = 0.04
     """Wall-clock budget of the shortening per query (s); it stops with what it has."""
     repair: str = "auto"
     """When no candidate is free: ``auto`` (CAG unless the best candidate has more than
@@ -642,6 +642,15 @@ class OptimizeParams:
     """Weight of the discriminator-logit collision term in the extra run; 0 skips that run."""
     collision_objective: str = "velocity"
     """Objective the collision term is added to (compared with the same objective alone)."""
+    basis_bases: int = 8
+    """Our form (issue 22, ``path_optimizer``): sine bases per latent dimension."""
+    basis_iterations: int = 20
+    """Our form: L-BFGS iterations (strong Wolfe; it stops earlier when converged)."""
+    basis_tol: float = 1e-3
+    """Our form: stop when an iteration improves the summed relative cost by less than this."""
+    basis_collision_weight: float = 10.0
+    """Our form: weight of the same discriminator collision term on the colliding lines
+    (``benchmarks/optimizer_forms.py``: 10 frees the most); 0 skips those runs."""
     dense_max_step: float = 0.01
     """Joint step (rad) of the dense collision check of every path before and after."""
     max_queries: int | None = None
@@ -654,6 +663,12 @@ class OptimizeParams:
     """torch intra-op threads."""
 
     def validate(self) -> None:
+        if self.basis_bases < 1 or self.basis_iterations < 0 or not self.basis_tol >= 0:
+            raise InputError(
+                "params keys optimize.basis_bases >= 1, basis_iterations >= 0, basis_tol >= 0"
+            )
+        if not self.basis_collision_weight >= 0:
+            raise InputError("params key optimize.basis_collision_weight: expected >= 0")
         allowed = ("velocity", "acceleration", "jerk", "mix")
         if not self.objectives or any(o not in allowed for o in self.objectives):
             raise InputError(f"params key optimize.objectives: expected a list of {allowed}")

@@ -47,8 +47,14 @@ def test_optimize_and_timing_stages(repo_copy):
     assert (repo / "reports/figures/optimize_profiles.png").stat().st_size > 5_000
     curves = json.loads((repo / "plots/optimize/convergence.json").read_text())
     assert {"iteration", "objective", "relative_cost"} <= set(curves[0])
-    # 6 targets (line, 4 objectives, velocity+collision) x 6 queries
-    assert _messages(repo / "logs/episodes/optimize.mcap") == 6 * 6
+    # both forms (issue 22): the paper's rows beside ours, each verified (densely free)
+    assert {"paper/velocity", "paper/jerk"} <= set(opt["rows"])
+    for name, row in opt["rows"].items():
+        if name != "none" and "+" not in name and "@" not in name:
+            assert row["free_after"] == row["paths_run"] == opt["line_free"], name
+    # every (target, query) path run: the lines, then each run's free or colliding lines
+    runs = sum(row.get("paths_run", 0) for row in opt["rows"].values())
+    assert _messages(repo / "logs/episodes/optimize.mcap") == 6 + runs
 
     tim = json.loads((repo / "metrics/timing.json").read_text())
     for pair in PAIRS:

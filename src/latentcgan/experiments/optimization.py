@@ -1,16 +1,25 @@
 """Planning on arbitrary criteria (paper §Planning on Arbitrary Optimization Criteria, Table 2).
 
 On the test queries: the straight latent line of each query (E at start and goal, ``steps``
-waypoints, G), then Adam from that line for each objective, every query's path in one batch.
-Table 2 reports sum ||v||^2, sum ||a||^2, sum ||j||^2 (radians per step, v_t = theta_t -
-theta_{t-1}) as mean +- sd over the paths that are densely collision-free before **and** after
-(the paper: "only those trajectories that avoided obstacles before and after optimization"),
-with the relative change after/before on the same paths, the comparable quantity (the paper does
-not state its units).
+waypoints, G), densely checked. Two optimisers run from the same lines
+(``planning.path_optimizer.optimize_paths``), each on every objective:
 
-The **collision term** run adds ``collision_weight * mean_t softplus(-D(theta_t, c))`` to
-``collision_objective`` and compares it with that objective alone: of the lines that collide,
-how many become densely free (CAG spared), and of the free ones, how many it breaks.
+- the **paper's form**: Adam on the interior waypoints (``iterations`` at ``lr``, cosine);
+- **ours** (issue 22): the line plus ``basis_bases`` sine bases per latent dimension, L-BFGS
+  with a strong-Wolfe line search, up to ``basis_iterations``, stopping when converged.
+
+Both densely verify what they return (a path that became colliding returns its last densely
+free iterate, else its line: *reverted*), so every optimised path is free. The objectives run
+on the lines that are densely free (Table 2's rows are over those, as the paper's: "only those
+trajectories that avoided obstacles before and after optimization"); each row reports sum
+||v||^2, sum ||a||^2, sum ||j||^2 (radians per step, v_t = theta_t - theta_{t-1}) as mean +- sd
+after, and before on the same paths, their relative change, the share of paths whose own
+criterion went down, the reverted count and the wall time per path.
+
+The **collision term** runs on the lines that collide: ``collision_objective`` plus
+``weight * mean_t softplus(-D(theta_t, c))`` (the paper's form at ``collision_weight``, ours at
+``basis_collision_weight``; ours also without the term, the control): how many end densely free
+(CAG spared) and what the objective paid for it.
 """
 
 from __future__ import annotations
@@ -29,8 +38,8 @@ from latentcgan.planning.latent import (
     generate_paths,
     joint_array,
     latent_line,
-    optimize_latent_paths,
 )
+from latentcgan.planning.path_optimizer import optimize_paths
 from latentcgan.planning.repair import segment_collisions
 from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType
 from latentcgan.world.queries import Queries
@@ -54,38 +63,77 @@ LABELS = {
 }
 
 
+#: The two optimisers of the table: the paper's form and ours.
+FORMS = ("paper", "ours")
+FORM_LABELS = {"paper": "paper's form: Adam on the waypoints", "ours": "ours: basis + L-BFGS"}
+
+
 @dataclass(frozen=True)
 class PathSet:
-    """Joint paths of every query under one method, with their verdicts."""
+    """Joint paths of some queries under one method, with their verdicts."""
 
-    name: str
-    joint_path: np.ndarray  # (B, T, 6) radians
-    latent_path: np.ndarray  # (B, T, 6)
-    free: np.ndarray  # (B,) densely collision-free
-    terms: dict[str, np.ndarray]  # v, a, j -> (B,)
-    seconds: float  # optimisation wall time (all paths)
+    name: str  # "none", "<objective>" (ours), "paper/<objective>", "...+collision", "...@colliding"
+    form: str | None  # None for the straight lines
+    objective: str | None
+    weight: float  # collision term weight (0: none)
+    rows: np.ndarray  # (m,) rows of the test queries these paths answer
+    joint_path: np.ndarray  # (m, T, 6) radians
+    latent_path: np.ndarray  # (m, T, 6)
+    free: np.ndarray  # (m,) densely collision-free
+    terms: dict[str, np.ndarray]  # v, a, j -> (m,)
+    seconds: float  # optimisation + verification wall time (all m paths)
     history: np.ndarray | None  # (iterations + 1,) mean objective cost
+    cost_before: np.ndarray | None = None  # (m,) the objective of the lines
+    cost: np.ndarray | None = None  # (m,) the objective after
+    reverted: np.ndarray | None = None  # (m,) a colliding iterate fell back to a free one
+    iterations: int = 0
+    converged: bool = False
+
+
+def _dense_free(scene: Scene, conditions: np.ndarray, paths: np.ndarray, step: float) -> np.ndarray:
+    out = np.zeros(len(paths), dtype=bool)
+    for b, path in enumerate(paths):
+        scene.set_condition(Condition(*map(float, conditions[b])))
+        out[b] = not segment_collisions(scene, path, step)[1].any()
+    return out
 
 
 def dense_free(scene: Scene, queries: Queries, paths: np.ndarray, max_step: float) -> np.ndarray:
     """(B,) True where path b is densely collision-free in its query's condition."""
-    out = np.zeros(len(paths), dtype=bool)
-    for b, path in enumerate(paths):
-        scene.set_condition(Condition(*map(float, queries.condition[b])))
-        out[b] = not segment_collisions(scene, path, max_step)[1].any()
-    return out
+    return _dense_free(scene, queries.condition, paths, max_step)
 
 
-def _batches(n: int, size: int | None):
-    size = size or n
-    return [np.arange(i, min(n, i + size)) for i in range(0, n, size)]
+def _batches(rows: np.ndarray, size: int | None):
+    size = size or max(1, len(rows))
+    return [rows[i : i + size] for i in range(0, len(rows), size)]
+
+
+def _runs(params: OptimizeParams) -> list[tuple[str, str, float, str]]:
+    """(form, objective, collision weight, which lines) of every optimisation run."""
+    runs = [(f, o, 0.0, "free") for f in FORMS for o in params.objectives]
+    co = params.collision_objective
+    if params.collision_weight > 0:
+        runs.append(("paper", co, params.collision_weight, "colliding"))
+    if params.basis_collision_weight > 0:
+        runs.append(("ours", co, params.basis_collision_weight, "colliding"))
+        runs.append(("ours", co, 0.0, "colliding"))  # the control: the objective alone
+    return runs
+
+
+def set_name(form: str, objective: str, weight: float, lines: str) -> str:
+    """The row name of a run in ``metrics/optimize.json`` (ours: the bare objective)."""
+    name = objective if form == "ours" else f"{form}/{objective}"
+    if weight > 0:
+        return f"{name}+collision"
+    return name if lines == "free" else f"{name}@colliding"
 
 
 def run_optimize(
     model, scene: Scene, queries: Queries, depth: np.ndarray, params: OptimizeParams
 ) -> list[PathSet]:
-    """The straight lines (``none``), one optimised set per objective and, when
-    ``collision_weight`` > 0, the ``<objective>+collision`` set. ``depth`` (495, 60, 80)."""
+    """The straight lines (``none``, every query) and one set per run of :func:`_runs`: the
+    objectives on the free lines, the collision term on the colliding ones. ``depth``
+    (495, 60, 80)."""
     device = resolve_device(params.device, "optimize.device")
     for net in (model.generator, model.encoder, model.discriminator):
         net.to(device)
@@ -99,55 +147,78 @@ def run_optimize(
     line = latent_line(z_s, z_g, params.steps)  # (B, T, 6)
     with torch.no_grad():
         theta = joint_array(generate_paths(model.generator, line, g_gates, index_t))
+    n = len(queries)
+    line_free = dense_free(scene, queries, theta, params.dense_max_step)
     sets = [
         PathSet(
-            "none",
-            theta,
-            line.double().cpu().numpy(),
-            dense_free(scene, queries, theta, params.dense_max_step),
-            cost_terms(theta),
-            0.0,
-            None,
+            "none", None, None, 0.0, np.arange(n), theta, line.double().cpu().numpy(),
+            line_free, cost_terms(theta), 0.0, None,
         )
-    ]
-    runs = [(o, 0.0) for o in params.objectives]
-    if params.collision_weight > 0:
-        if params.collision_objective not in params.objectives:
-            runs.append((params.collision_objective, 0.0))
-        runs.append((params.collision_objective, params.collision_weight))
-    d_gates = condition_gates(model.discriminator, images) if params.collision_weight > 0 else None
-    for objective, weight in runs:
-        joint, latent, seconds, history = [], [], 0.0, []
-        for rows in _batches(len(queries), params.batch_paths):
-            res = optimize_latent_paths(
-                model.generator,
-                g_gates,
-                index[rows],
-                line[rows],
-                objective=objective,
-                iterations=params.iterations,
-                lr=params.lr,
-                alpha=params.alpha,
-                beta=params.beta,
-                discriminator=model.discriminator if weight > 0 else None,
-                discriminator_gates=d_gates if weight > 0 else None,
-                collision_weight=weight,
-                schedule=params.schedule,
+    ]  # fmt: skip
+    runs = _runs(params)
+    d_gates = None
+    if any(w > 0 for _, _, w, _ in runs):
+        d_gates = condition_gates(model.discriminator, images)
+    for form, objective, weight, lines in runs:
+        rows = np.flatnonzero(line_free if lines == "free" else ~line_free)
+        parts = []
+        for b in _batches(rows, params.batch_paths):
+
+            def verify(paths, rows, b=b):  # the dense check, each path in its condition
+                return _dense_free(scene, queries.condition[b[rows]], paths, params.dense_max_step)
+
+            ours = form == "ours"
+            parts.append(
+                optimize_paths(
+                    model.generator,
+                    g_gates,
+                    index[b],
+                    line[b],
+                    objective,
+                    form="basis" if ours else "waypoints",
+                    bases=params.basis_bases,
+                    method="lbfgs" if ours else "adam",
+                    iterations=params.basis_iterations if ours else params.iterations,
+                    lr=1.0 if ours else params.lr,
+                    tol=params.basis_tol if ours else 0.0,
+                    alpha=params.alpha,
+                    beta=params.beta,
+                    verify=verify,
+                    discriminator=model.discriminator if weight > 0 else None,
+                    discriminator_gates=d_gates if weight > 0 else None,
+                    collision_weight=weight,
+                    schedule=params.schedule,
+                )
             )
-            joint.append(res.joint_path)
-            latent.append(res.latent_path)
-            seconds += res.seconds
-            history.append(res.history * len(rows))
-        joint_path = np.concatenate(joint)
+        joint = np.concatenate([r.joint_path for r in parts]) if parts else theta[:0]
+        history = None
+        if parts:
+            longest = max(len(r.history) for r in parts)
+            padded = [np.pad(r.history, (0, longest - len(r.history)), mode="edge") for r in parts]
+            weights = np.array([len(r.cost) for r in parts], dtype=float)
+            history = np.average(np.stack(padded), axis=0, weights=weights)
+
+        def cat(key, parts=parts):
+            return np.concatenate([getattr(r, key) for r in parts]) if parts else np.zeros(0)
+
         sets.append(
             PathSet(
-                objective if weight == 0 else f"{objective}+collision",
-                joint_path,
-                np.concatenate(latent),
-                dense_free(scene, queries, joint_path, params.dense_max_step),
-                cost_terms(joint_path),
-                seconds,
-                np.sum(history, axis=0) / len(queries),
+                set_name(form, objective, weight, lines),
+                form,
+                objective,
+                weight,
+                rows,
+                joint,
+                cat("latent_path") if parts else line[:0].double().numpy(),
+                cat("free").astype(bool),
+                cost_terms(joint),
+                float(sum(r.seconds for r in parts)),
+                history,
+                cost_before=cat("cost_before"),
+                cost=cat("cost"),
+                reverted=cat("reverted").astype(bool),
+                iterations=max((r.iterations for r in parts), default=0),
+                converged=all(r.converged for r in parts) if parts else False,
             )
         )
     return sets
@@ -159,61 +230,78 @@ def _mean_sd(x: np.ndarray) -> list[float | None]:
     return [float(np.mean(x)), float(np.std(x, ddof=1)) if len(x) > 1 else 0.0]
 
 
+def _rate(k: int, n: int) -> float | None:
+    return float(k / n) if n else None
+
+
 def summarize(sets: list[PathSet], params: OptimizeParams) -> dict:
-    """Metrics of Table 2 and the collision-term run (JSON-ready)."""
-    by_name = {s.name: s for s in sets}
-    line = by_name["none"]
+    """Metrics of Table 2 (both forms) and the collision-term runs (JSON-ready)."""
+    line = sets[0]
     n = len(line.free)
     out: dict = {
         "queries": n,
         "line_free": int(line.free.sum()),
         "line_free_rate": float(line.free.mean()) if n else None,
         "rows": {"none": {t: _mean_sd(line.terms[t][line.free]) for t in TERMS}},
+        "forms": {
+            "paper": {"iterations": params.iterations, "lr": params.lr, "method": "adam"},
+            "ours": {
+                "bases": params.basis_bases,
+                "iterations": params.basis_iterations,
+                "tol": params.basis_tol,
+                "method": "lbfgs",
+            },
+        },
         "iterations": params.iterations,
         "lr": params.lr,
     }
     for s in sets[1:]:
-        keep = line.free & s.free
+        keep = s.free  # every returned path is verified: all True unless a line collided
+        before = {t: line.terms[t][s.rows] for t in TERMS}
         row = {t: _mean_sd(s.terms[t][keep]) for t in TERMS}
-        row["before"] = {t: _mean_sd(line.terms[t][keep]) for t in TERMS}
+        row["before"] = {t: _mean_sd(before[t][keep]) for t in TERMS}
         row["relative_change"] = {
-            t: float(s.terms[t][keep].mean() / line.terms[t][keep].mean() - 1.0)
-            if keep.any() and line.terms[t][keep].mean() > 0
+            t: float(s.terms[t][keep].mean() / before[t][keep].mean() - 1.0)
+            if keep.any() and before[t][keep].mean() > 0
             else None
             for t in TERMS
         }
-        row["paths"] = int(keep.sum())
-        base = s.name.split("+")[0]
-        weights = {"velocity": (1, 0, 0), "acceleration": (0, 1, 0), "jerk": (0, 0, 1)}
-        w = weights.get(base, (1.0, params.alpha, params.beta))
-        cost_after = sum(wi * s.terms[t] for wi, t in zip(w, TERMS, strict=True))
-        cost_before = sum(wi * line.terms[t] for wi, t in zip(w, TERMS, strict=True))
-        # Adam keeps each path's best iterate: "improved" counts the paths it moved at all
-        row["improved"] = int((keep & (cost_after < cost_before * (1 - 1e-9))).sum())
-        row["free_after"] = int(s.free.sum())
-        row["broken"] = int((line.free & ~s.free).sum())
-        row["seconds"] = s.seconds
-        row["seconds_per_path"] = s.seconds / n if n else None
+        m = len(s.rows)
+        improved = keep & (s.cost < s.cost_before * (1 - 1e-9))
+        ratio = s.cost[keep] / np.maximum(s.cost_before[keep], 1e-300)
+        row.update(
+            form=s.form,
+            objective=s.objective,
+            collision_weight=s.weight,
+            paths=int(keep.sum()),
+            paths_run=m,
+            improved=int(improved.sum()),
+            improved_rate=_rate(int(improved.sum()), int(keep.sum())),
+            median_cost_ratio=float(np.median(ratio)) if len(ratio) else None,
+            reverted=int(s.reverted.sum()),
+            free_after=int(s.free.sum()),
+            broken=int((line.free[s.rows] & ~s.free).sum()),
+            iterations=s.iterations,
+            converged=bool(s.converged),
+            seconds=s.seconds,
+            seconds_per_path=s.seconds / m if m else None,
+        )
         out["rows"][s.name] = row
-    cname = f"{params.collision_objective}+collision"
-    if cname in by_name:
-        plain, bent = by_name[params.collision_objective], by_name[cname]
-        colliding = ~line.free
-        out["collision_term"] = {
-            "objective": params.collision_objective,
-            "weight": params.collision_weight,
-            "line_colliding": int(colliding.sum()),
-            "spared_with_term": int((colliding & bent.free).sum()),
-            "spared_without_term": int((colliding & plain.free).sum()),
-            "spared_rate_with_term": float((colliding & bent.free).sum() / colliding.sum())
-            if colliding.any()
-            else None,
-            "spared_rate_without_term": float((colliding & plain.free).sum() / colliding.sum())
-            if colliding.any()
-            else None,
-            "broken_with_term": int((line.free & ~bent.free).sum()),
-            "broken_without_term": int((line.free & ~plain.free).sum()),
-        }
+    colliding = int((~line.free).sum())
+    term = {"objective": params.collision_objective, "line_colliding": colliding}
+    for s in sets[1:]:
+        if s.weight > 0 or s.name.endswith("@colliding"):
+            key = s.form if s.weight > 0 else f"{s.form}_without_term"
+            ratio = s.cost[s.free] / np.maximum(s.cost_before[s.free], 1e-300)
+            term[key] = {
+                "weight": s.weight,
+                "freed": int(s.free.sum()),
+                "freed_rate": _rate(int(s.free.sum()), colliding),
+                "median_cost_ratio_freed": float(np.median(ratio)) if len(ratio) else None,
+                "seconds_per_path": s.seconds / len(s.rows) if len(s.rows) else None,
+            }
+    if len(term) > 2:
+        out["collision_term"] = term
     return out
 
 
@@ -229,55 +317,72 @@ def _pct(x: float | None) -> str:
 
 
 #: The wall-clock keys of ``metrics/optimize.json`` (they go to ``metrics/timings/optimize.json``).
-OPTIMIZE_WALL_CLOCK = ["machine", "rows.*.seconds", "rows.*.seconds_per_path"]
+OPTIMIZE_WALL_CLOCK = [
+    "machine",
+    "rows.*.seconds",
+    "rows.*.seconds_per_path",
+    "collision_term.*.seconds_per_path",
+]
 
 
 def table2_markdown(metrics: dict, params: OptimizeParams) -> str:
-    """reports/table2.md: ours beside the paper's, with relative changes (no wall-clock
-    figures: the optimisation times are in ``optimize_times_markdown``)."""
+    """reports/table2.md: both forms beside the paper's figures, with relative changes (no
+    wall-clock figures: the per-path times are in ``metrics/timings/optimize.json`` and
+    ``reports/timings.md``)."""
     rows = metrics["rows"]
     lines = [
         "# Table 2 — planning on arbitrary optimisation criteria",
         "",
         f"Test queries: {metrics['queries']}; straight latent lines densely collision-free: "
-        f"{metrics['line_free']}. Each objective's row is over the paths densely free before and "
-        "after its optimisation (column *paths*), as in the paper. Sums over the path of "
-        f"squared per-step joint differences in radians ({params.steps} waypoints); "
-        "the paper does not state its units, so compare the relative changes.",
+        f"{metrics['line_free']}. Every objective runs from those free lines; each row is over "
+        "its paths densely free after (column *paths*; every returned path is densely verified "
+        "and a colliding one falls back to its last free iterate, column *reverted*). Sums over "
+        f"the path of squared per-step joint differences in radians ({params.steps} waypoints); "
+        "the paper does not state its units, so compare the relative changes. *improved*: the "
+        "share of paths whose own criterion went down.",
         "",
-        f"Adam: {params.iterations} iterations (paper: 500–2,500), lr {params.lr:g} "
-        f"({params.schedule}), all paths as one batch, α = {params.alpha:g}, β = {params.beta:g}. "
-        "Wall times: `reports/timings.md`.",
+        f"- {FORM_LABELS['paper']}: {params.iterations} iterations (paper: 500–2,500), lr "
+        f"{params.lr:g} ({params.schedule}), all paths as one batch.",
+        f"- {FORM_LABELS['ours']}: the line plus {params.basis_bases} sine bases per latent "
+        f"dimension, ≤ {params.basis_iterations} L-BFGS iterations (strong Wolfe), stop at a "
+        f"relative improvement < {params.basis_tol:g}.",
+        f"- α = {params.alpha:g}, β = {params.beta:g}. Wall times: `reports/timings.md`.",
         "",
-        "| Target | paths (improved) | Σ‖v‖² | Σ‖a‖² | Σ‖j‖² | Δv | Δa | Δj | paper Σ‖v‖² | "
-        "paper Σ‖a‖² | paper Σ‖j‖² | paper Δv | paper Δa | paper Δj |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| Target | form | paths (improved) | reverted | Σ‖v‖² | Σ‖a‖² | Σ‖j‖² | Δv | Δa | Δj | "
+        "paper Σ‖v‖² | paper Σ‖a‖² | paper Σ‖j‖² | paper Δv | paper Δa | paper Δj |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     paper0 = PAPER_TABLE2["none"]
-    for name in ["none", *params.objectives]:
-        row = rows.get(name)
-        if row is None:
-            continue
-        paper = PAPER_TABLE2[name]
-        ours = [_fmt(row[t]) for t in TERMS]
-        if name == "none":
-            rel, prel, paths = ["–"] * 3, ["–"] * 3, str(metrics["line_free"])
-        else:
-            rel = [_pct(row["relative_change"][t]) for t in TERMS]
-            prel = [_pct(paper[i][0] / paper0[i][0] - 1) for i in range(3)]
-            paths = f"{row['paths']} ({row['improved']})"
+    pap0 = [f"{m:g} ± {s:g}" for m, s in paper0]
+    none = rows["none"]
+    lines.append(
+        f"| {LABELS['none']} | – | {metrics['line_free']} | – | "
+        f"{' | '.join(_fmt(none[t]) for t in TERMS)} | – | – | – | {' | '.join(pap0)} | – | – | – |"
+    )
+    for objective in params.objectives:
+        paper = PAPER_TABLE2[objective]
         pap = [f"{m:g} ± {s:g}" for m, s in paper]
-        lines.append(
-            f"| {LABELS[name]} | {paths} | {' | '.join(ours)} | {' | '.join(rel)} | "
-            f"{' | '.join(pap)} | {' | '.join(prel)} |"
-        )
+        prel = [_pct(paper[i][0] / paper0[i][0] - 1) for i in range(3)]
+        for form in FORMS:
+            row = rows.get(set_name(form, objective, 0.0, "free"))
+            if row is None:
+                continue
+            ours = [_fmt(row[t]) for t in TERMS]
+            rel = [_pct(row["relative_change"][t]) for t in TERMS]
+            rate = _pct(row["improved_rate"])[1:] if row["improved_rate"] is not None else "–"
+            paths = f"{row['paths']} ({row['improved']}, {rate})"
+            lines.append(
+                f"| {LABELS[objective]} | {form} | {paths} | {row['reverted']} | "
+                f"{' | '.join(ours)} | {' | '.join(rel)} | {' | '.join(pap)} | "
+                f"{' | '.join(prel)} |"
+            )
     lines += [
         "",
-        "Δ = mean after / mean before − 1 on the same paths (ours); for the paper, its row "
-        "against its w/o-Opt. row. Each path keeps its best iterate, so no path ends worse than "
-        "its straight line; *improved* counts the paths whose own objective went down at all. "
-        "Adam's steps have about the size of the learning rate whatever the gradient: a line "
-        "already smoother than that noise floor cannot be improved and stays as it was.",
+        "Δ = mean after / mean before − 1 on the same paths; for the paper, its row against its "
+        "w/o-Opt. row. Each path keeps its best iterate, so none ends worse than its line. The "
+        "paper's Adam steps have about the size of the learning rate whatever the gradient, so a "
+        "line smoother than that noise floor stays as it was; ours changes a few smooth "
+        "functions of the whole curve, so it can only remove what G does not add back.",
     ]
     ct = metrics.get("collision_term")
     if ct:
@@ -285,14 +390,27 @@ def table2_markdown(metrics: dict, params: OptimizeParams) -> str:
             "",
             "## Collision term from the discriminator",
             "",
-            f"`{ct['objective']}` + {ct['weight']:g} · mean softplus(−D(θ, c)) against "
-            f"`{ct['objective']}` alone. Of the {ct['line_colliding']} straight lines that "
-            f"collide, **{ct['spared_with_term']}** become densely free with the term "
-            f"({_pct(ct['spared_rate_with_term'])[1:]}) and {ct['spared_without_term']} without "
-            f"it ({_pct(ct['spared_rate_without_term'])[1:]}): CAG spared. Free lines it makes "
-            f"collide: {ct['broken_with_term']} with the term, {ct['broken_without_term']} "
-            "without.",
+            f"On the {ct['line_colliding']} straight lines that collide: `{ct['objective']}` + "
+            "w · mean softplus(−D(θ, c)), the returned path densely verified (the latest free "
+            "iterate is kept). *freed*: densely free at the end (CAG spared); *cost*: the "
+            f"median {ct['objective']} of the freed paths relative to their lines.",
+            "",
+            "| run | w | freed | freed / colliding | cost (median ratio) |",
+            "|---|---|---|---|---|",
         ]
+        for key, label in (
+            ("paper", "paper's form + term"),
+            ("ours", "ours + term"),
+            ("ours_without_term", "ours, objective alone"),
+        ):
+            r = ct.get(key)
+            if r is None:
+                continue
+            ratio = r["median_cost_ratio_freed"]
+            lines.append(
+                f"| {label} | {r['weight']:g} | {r['freed']} | {_pct(r['freed_rate'])[1:]} | "
+                f"{'–' if ratio is None else f'{ratio:.2f}×'} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -315,7 +433,8 @@ def history_rows(sets: list[PathSet]) -> list[dict]:
 
 
 def plot_profiles(path, sets: list[PathSet], query: int) -> None:
-    """PNG like the paper's figure: |v|, |a|, |j| along one path before and after each target."""
+    """PNG like the paper's figure: |v|, |a|, |j| along one path (test query ``query``) before
+    and after each target that ran on it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -325,7 +444,10 @@ def plot_profiles(path, sets: list[PathSet], query: int) -> None:
 
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     for s in sets:
-        theta = s.joint_path[query]
+        at = np.flatnonzero(s.rows == query)
+        if not len(at):
+            continue
+        theta = s.joint_path[at[0]]
         v = np.diff(theta, axis=0)
         a = np.diff(v, axis=0)
         j = np.diff(a, axis=0)
@@ -334,7 +456,7 @@ def plot_profiles(path, sets: list[PathSet], query: int) -> None:
     for ax, name in zip(axes, ("‖v‖", "‖a‖", "‖j‖"), strict=True):
         ax.set_ylabel(f"{name} (rad/step)")
         ax.set_yscale("log")
-    axes[0].legend(fontsize=7, ncol=3)
+    axes[0].legend(fontsize=6, ncol=3)
     axes[-1].set_xlabel("waypoint")
     fig.suptitle(f"Test query {query}: before and after optimisation")
     fig.tight_layout()
@@ -369,13 +491,13 @@ def log_paths(path, sets: list[PathSet], rows: np.ndarray, queries: Queries, met
     n = 0
     with EpisodeLogger(path, EPISODE_TYPES, metadata) as log:
         for s in sets:
-            for b, q in enumerate(rows):
+            for b, r in enumerate(s.rows):
                 log.log(
                     "/optimize/path",
                     n,
                     {
-                        "query": int(q),
-                        "condition_index": int(queries.condition_index[b]),
+                        "query": int(rows[r]),
+                        "condition_index": int(queries.condition_index[r]),
                         "target": s.name,
                         **{t: float(s.terms[t][b]) for t in TERMS},
                         "dense_free": bool(s.free[b]),

@@ -518,6 +518,9 @@ def timings_report(timing: dict | None, figures: dict) -> str:
     for name, row in sorted((optimize.get("rows") or {}).items()):
         if row.get("seconds") is not None:
             out.append(f"| optimize ({name}) | seconds, all paths | {row['seconds']:.1f} |")
+            if row.get("seconds_per_path") is not None:
+                per_path = 1e3 * row["seconds_per_path"]
+                out.append(f"| optimize ({name}) | ms per path | {per_path:.0f} |")
     for key, value in sorted(export.items()):
         out.append(f"| export | {key.split('/', 1)[-1]} | {value:.1f} |")
     out.append("")

@@ -65,6 +65,7 @@ METHODS = ("lbfgs", "adam")
 Verify = Callable[..., np.ndarray]
 
 _EDGE = 1e-4  # the initial curve is clamped to [_EDGE, 1 - _EDGE] before the logit
+MAX_EVALS = 3  # L-BFGS evaluations per iteration at most, on average (its line search's budget)
 _FALLBACKS = 4  # earlier iterates tried per colliding path (spread over the run), then the start
 
 
@@ -165,11 +166,13 @@ def optimize_paths(
     discriminator: torch.nn.Module | None = None,
     discriminator_gates: list[torch.Tensor] | None = None,
     collision_weight: float = 0.0,
+    schedule: str = "cosine",
 ) -> PathOptimization:
     """Minimise ``objective`` of G(z, c) over latent curves ``latent_init`` (B, T, 6); see the
     module doc. ``gates``: G's condition features, ``index`` (B,) each path's condition;
     ``verify`` the dense check; ``discriminator`` (+ its gates) and ``collision_weight`` the
-    collision term. Networks' weights are not changed."""
+    collision term; ``schedule`` the paper's Adam learning-rate schedule (``cosine`` or
+    ``constant``; the other forms ignore it). Networks' weights are not changed."""
     disc = None if discriminator is None or discriminator_gates is None else discriminator
     _validate(objective, form, method, iterations, bases, lr, tol, budget_s, collision_weight, disc)
     t_start = time.perf_counter()
@@ -212,7 +215,7 @@ def optimize_paths(
         if form == "waypoints" and method == "adam":  # the paper's optimiser, as it was
             z_best, iters, converged, history, snapshots = _paper_adam(
                 generator, gates, index, z0, objective, iterations, lr, alpha, beta,
-                disc, discriminator_gates, weight, budget_s, t_start,
+                disc, discriminator_gates, weight, budget_s, t_start, schedule,
             )  # fmt: skip
         else:
             z_best, iters, converged, history, snapshots = _run(
@@ -368,7 +371,7 @@ def _run(evaluate, z0, obj0, total0, form, bases, method, iterations, lr, tol, b
     evals = [0]
     if method == "lbfgs":
         opt = torch.optim.LBFGS(
-            [c], lr=lr, max_iter=max(1, iterations), max_eval=max(1, iterations) * 5 // 4 + 2,
+            [c], lr=lr, max_iter=max(1, iterations), max_eval=MAX_EVALS * max(1, iterations),
             history_size=10, tolerance_grad=1e-12, tolerance_change=1e-12 * loss0,
             line_search_fn="strong_wolfe",
         )  # fmt: skip
@@ -443,7 +446,7 @@ def _run(evaluate, z0, obj0, total0, form, bases, method, iterations, lr, tol, b
 
 def _paper_adam(
     generator, gates, index, z0, objective, iterations, lr, alpha, beta, disc, d_gates, weight,
-    budget_s, t0,
+    budget_s, t0, schedule,
 ):  # fmt: skip
     """The paper's form and rule: ``latent.optimize_latent_paths`` (cosine schedule)."""
     remaining = None if budget_s is None else max(1e-9, budget_s - (time.perf_counter() - t0))
@@ -460,6 +463,7 @@ def _paper_adam(
         discriminator=disc,
         discriminator_gates=d_gates,
         collision_weight=weight,
+        schedule=schedule,
         budget_s=remaining,
     )
     z = torch.as_tensor(res.latent_path, dtype=torch.float32, device=z0.device)
