@@ -142,6 +142,9 @@ class Planner:
         self.stride = 8  # coarse waypoints: every 8th (and the last), checked first
         self.survivor_batch = 4  # full curves generated per G call among coarse survivors
         self.first_batch = 1  # ... but the best ranked alone first (most often the one free)
+        # round 2 (the other coarse waypoints of the round-1 survivors, one G call) off: it
+        # seldom found a collision that the full check of the best one would not (issue 23)
+        self.second_round = False
         self.depth: np.ndarray | None = None
         self.condition_s = 0.0  # wall time of the last set_condition's features
         self._gates: dict[str, list[torch.Tensor]] = {}
@@ -287,7 +290,9 @@ class Planner:
             alive = np.flatnonzero(colliding == 0)
             dead = [int(c) for c in candidate_order(first, objective) if colliding[c]]
             ranked_alive: list[int] = []
-            if len(alive):  # round 2: the other coarse waypoints of those still free
+            if len(alive) and not self.second_round:  # ranked on round 1's waypoints alone
+                ranked_alive = [int(alive[i]) for i in candidate_order(first[alive], objective)]
+            elif len(alive):  # round 2: the other coarse waypoints of those still free
                 tg = time.perf_counter()
                 second = self.generate(latent[alive][:, coarse[~head]])
                 t_gen += time.perf_counter() - tg
