@@ -181,7 +181,7 @@ def _add_plan(sub) -> None:
         "--objective",
         default="none",
         metavar="OBJ",
-        help="none (straight latent line), velocity, acceleration, jerk or mix (latent planner)",
+        help="none (straight latent line), velocity, acceleration, jerk, mix or length (latent planner)",
     )
     p.add_argument("--planner", default="latent", metavar="NAME", help="latent or rrtconnect")
     p.add_argument(
@@ -194,7 +194,11 @@ def _add_plan(sub) -> None:
     p.add_argument("--out", required=True, metavar="FILE.mcap", help="MCAP file to write")
     p.add_argument("--rrd", metavar="FILE.rrd", help="also write a Rerun recording")
     p.add_argument(
-        "--iterations", type=int, metavar="N", help="Adam iterations (objective; plan.iterations)"
+        "--iterations",
+        type=int,
+        metavar="N",
+        help="optimiser iterations (objective; plan.optimize_iterations, or plan.iterations "
+        "for the paper's form)",
     )
     p.add_argument("--seed", type=int, help="OMPL seed (RRT-Connect, CAG; plan.seed)")
     p.add_argument("--timeout", type=float, metavar="S", help="planner time cap (plan.timeout_s)")
@@ -271,6 +275,7 @@ def _cmd_plan(args) -> int:
     plan_params, traj_params = planning_params(checkout)
     flags = {"timeout_s": args.timeout, "seed": args.seed, "iterations": args.iterations}
     flags["candidates"] = args.candidates
+    flags["optimize_iterations"] = args.iterations  # the basis form's, beside the paper's
     params = dataclasses.replace(plan_params, **{k: v for k, v in flags.items() if v is not None})
     if args.clearance is not None:
         traj_params = dataclasses.replace(traj_params, clearance=float(args.clearance))
@@ -294,6 +299,10 @@ def _cmd_plan(args) -> int:
         planner = Planner(model, params, scene)
         planner.set_condition(depth=depth)
         cold = planner.propose(start, goal).seconds
+        if args.objective != "none":  # torch's one-time cost of a first optimiser step
+            from latentcgan.planning.path_optimizer import warm_up
+
+            warm_up()
     from latentcgan.planning.repair import warm_up_ompl
 
     warm_up_ompl()

@@ -95,6 +95,21 @@ class PathOptimization:
     """(iterations + 1,) mean objective over the batch at the start and after each iteration."""
 
 
+def warm_up() -> None:
+    """Pay torch's one-time cost of a first optimiser step (it imports ``torch._dynamo``,
+    ~1.5 s on this machine) on a dummy problem, e.g. before a planning clock starts."""
+    x = torch.zeros(2, requires_grad=True)
+    opt = torch.optim.LBFGS([x], max_iter=1, line_search_fn="strong_wolfe")
+
+    def closure():
+        x.grad = None
+        loss = ((x - 1.0) ** 2).sum()
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+
+
 def path_cost(
     objective, theta: torch.Tensor, alpha: float = 0.5, beta: float = 0.5
 ) -> torch.Tensor:
