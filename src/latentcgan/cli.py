@@ -181,7 +181,8 @@ def _add_plan(sub) -> None:
         "--objective",
         default="none",
         metavar="OBJ",
-        help="none (straight latent line), velocity, acceleration, jerk, mix or length (latent planner)",
+        help="none (straight latent line), velocity, acceleration, jerk, mix or length "
+        "(latent planner)",
     )
     p.add_argument("--planner", default="latent", metavar="NAME", help="latent or rrtconnect")
     p.add_argument(
