@@ -194,6 +194,7 @@ timing:
   threads: 1
   candidates: 16
   candidate_seed: 0
+  rrt_trials: 1
   time_trials: 1
 # Time parameterisation (config.TrajectoryParams): TOPP-RA under the UR5e limits, 500 Hz samples.
 trajectory:

@@ -728,6 +728,9 @@ class TimingParams:
     (Table 3 also shows "Ours w/o CAG" at K = 1, the paper's straight line)."""
     candidate_seed: int = 0
     """Seed of the candidates' Bézier control points."""
+    rrt_trials: int | None = None
+    """RRT runs on the first n trials of each query only (None: all ``trials``, the paper);
+    RRT is the slowest row (~1 s mean here), so the stage fits its time with 1."""
     time_trials: int = 1
     """Trials per (query, method) whose path TOPP-RA times for Table 3's duration and peak jerk
     (outside the clocks; ~0.2 s each); 0 = none."""
@@ -739,6 +742,8 @@ class TimingParams:
             raise InputError("params key timing.queries_per_pair: expected null or >= 1")
         if self.time_trials < 0:
             raise InputError("params key timing.time_trials: expected >= 0")
+        if self.rrt_trials is not None and self.rrt_trials < 1:
+            raise InputError("params key timing.rrt_trials: expected null or >= 1")
         if self.trials < 1 or self.steps < 2 or self.threads < 1 or self.shortcut_margin < 0:
             raise InputError(
                 "params keys timing.trials >= 1, steps >= 2, threads >= 1, shortcut_margin >= 0"

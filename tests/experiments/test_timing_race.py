@@ -120,3 +120,23 @@ def test_what_the_user_gets_lengths_durations_jerk_and_ratios(race, scene):
     table = table3_markdown(met, p, "test")
     assert "What the user gets" in table and "RRT Connect, solve only" in table
     assert f"{ours['duration_s']['median']:.2f} ({ratio['duration_median']:.2f})" in table
+
+
+def test_rrt_can_run_on_fewer_trials_than_the_others(scene):
+    """``rrt_trials``: RRT on the first n trials of each query only; the rest as before."""
+    m = build_model(ModelParams(trunk=(8,) * 7, conv_channels=(1,) * 5, obs_width=8))
+    queries = Queries(
+        split=np.array(["test"]),
+        condition_index=np.array([0]),
+        condition=np.array([[0.65, 0.0, 0.55]]),
+        query_index=np.array([0]),
+        start=STARTS[1:],
+        goal=GOALS[1:],
+        start_region=np.array(["upper"]),
+        goal_region=np.array(["bottom"]),
+    )
+    p = TimingParams(trials=2, rrt_trials=1, steps=20, candidates=2, time_trials=0)
+    trials, _ = run_timing(m, scene, queries, scene.depth_image()[None], np.array([0]), p)
+    assert [t.trial for t in trials if t.method == "rrt"] == [0]
+    assert [t.trial for t in trials if t.method == "rrtconnect"] == [0, 1]
+    assert not any("duration_s" in t.detail for t in trials)  # time_trials 0

@@ -398,7 +398,8 @@ def run_timing(
             trials.append(timer.with_cag(scene, start, goal, q, k))
             trials.append(timer.without_cag(scene, start, goal, q, k, "joint_curves"))
             trials.append(ompl_trial(scene, "rrtconnect", start, goal, q, k, p))
-            trials.append(ompl_trial(scene, "rrt", start, goal, q, k, p))
+            if p.rrt_trials is None or k < p.rrt_trials:  # the slow baseline: maybe fewer
+                trials.append(ompl_trial(scene, "rrt", start, goal, q, k, p))
             trials.append(
                 ompl_trial(scene, "rrtconnect", start, goal, q, k, p, "rrtconnect_solve", False)
             )
@@ -692,7 +693,13 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         )
         + f"). RRT / RRT-Connect capped at {p.timeout_s:g} s (paper: 60 s), CAG at "
         f"{p.cag_timeout_s:g} s; beyond the cap a failure. Times are means ± sd (median) over "
-        "the successful trials.",
+        "the successful trials."
+        + (
+            f" RRT (the slowest row) ran on the first {p.rrt_trials} trial(s) of each query "
+            "only, to keep the stage's time."
+            if p.rrt_trials is not None and p.rrt_trials < p.trials
+            else ""
+        ),
         "",
         "What each time includes: **Ours w/o CAG, K = 1** = encoder at start and goal + "
         f"generator on the {p.steps}-waypoint latent line + collision check of the path (coarse "
