@@ -13,6 +13,7 @@ from latentcgan.planning.repair import (
     joint_length,
     path_is_free_early,
     plan_ompl,
+    round_corners,
     segment_collisions,
     shorten_path,
 )
@@ -137,3 +138,27 @@ def test_cag_policy_goes_direct_on_many_stretches_or_an_exhausted_budget(scene):
         scene, line, seed=0, timeout_s=30.0, max_stretches=1, max_span=10.0, shortcut=False
     )
     assert kept.status == "repaired" and scene.path_is_free(kept.path, max_step=0.01)
+
+
+def test_corner_rounding_cuts_corners_where_free_and_stays_densely_free(scene):
+    """Chaikin rounds on a shortcut path: more vertices, no longer, the same ends, densely
+    free; a corner whose cut would collide is kept (a constructed pocket)."""
+    short = shorten_path(scene, _free_detour(scene), "shortcut", 0.01, 1.0).path
+    for rounds in (1, 3):
+        rounded, checks = round_corners(scene, short, 0.01, rounds)
+        assert len(rounded) > len(short) and checks > 0
+        assert joint_length(rounded) <= joint_length(short) + 1e-12
+        assert np.array_equal(rounded[0], START) and np.array_equal(rounded[-1], GOAL)
+        assert scene.path_is_free(rounded, max_step=0.01)
+
+    class Pocket:  # an obstacle inside the corner's cut, off the polyline itself
+        def collides(self, theta):
+            q = np.atleast_2d(theta)
+            return (q[:, 0] > 0.05) & (q[:, 0] < 0.2) & (q[:, 1] > 0.8) & (q[:, 1] < 0.95)
+
+    corner = np.zeros((3, 6))
+    corner[1, 1], corner[2, :2] = 1.0, 1.0  # (0, 0) -> (0, 1) -> (1, 1)
+    kept, _ = round_corners(Pocket(), corner, 0.01, 1)
+    assert np.array_equal(kept, corner)
+    cut, _ = round_corners(Pocket(), corner, 0.01, 1, cut=0.05)  # a smaller cut misses it
+    assert len(cut) == 4 and not Pocket().collides(cut).any()
