@@ -48,8 +48,12 @@ CONFIGS = [
     ("paper: waypoints, Adam 30 it, lr 3e-4", PAPER, OBJECTIVES),
     ("basis 4, L-BFGS <= 20 it", {"bases": 4, "iterations": 20}, OBJECTIVES),
     ("basis 8, L-BFGS <= 20 it", {"bases": 8, "iterations": 20}, (*OBJECTIVES, "length", "user")),
-    ("basis 16, L-BFGS <= 20 it", {"bases": 16, "iterations": 20}, OBJECTIVES),
-    ("basis 8, L-BFGS <= 50 it, tol 1e-4", {"bases": 8, "iterations": 50, "tol": 1e-4}, OBJECTIVES),
+    ("basis 16, L-BFGS <= 20 it", {"bases": 16, "iterations": 20}, ("velocity", "mix")),
+    (
+        "basis 8, L-BFGS <= 50 it, tol 1e-4",
+        {"bases": 8, "iterations": 50, "tol": 1e-4},
+        ("velocity", "jerk"),
+    ),
     ("waypoints, L-BFGS <= 20 it", {"form": "waypoints", "iterations": 20}, OBJECTIVES),
 ]
 COLLISION = [
