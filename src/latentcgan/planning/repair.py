@@ -440,7 +440,9 @@ def cag_repair(
         )
         checks_box[0] += sub.checks
         ok = sub.solved
-        if ok:
+        # an unsimplified OMPL path is its tree's edges, each checked by our motion validator
+        # with the dense rule (module doc): re-checking it is needed only at another step
+        if ok and (direct_simplify or max_step < resolution):
             _, seg, spent = segment_collisions(scene, sub.path, max_step)
             checks_box[0] += spent
             ok = not seg.any()
@@ -642,7 +644,7 @@ def shortcut_path(
     budget_s: float = 0.05,
     seed: int = 0,
     tries: int = 16,
-    rounds: int = 3,
+    rounds: int = 2,
 ) -> ShortenResult:
     """Shorten a densely free joint path (T, 6): greedy farthest reach, random shortcuts, then
     its corners rounded.
@@ -656,9 +658,10 @@ def shortcut_path(
     pieces of the segments a shortcut leaves from and arrives on are checked too. Every segment
     of the result has thus passed the dense check itself. (1) stops at ``budget_s`` with what
     it has (the rest of the path unchanged), (2) at half of it; (3) up to ``rounds`` rounds of
-    :func:`round_corners` (Chaikin, cut 1/4: TOPP-RA's duration falls by ~7 % over the path
-    with sharp corners, measured) until ``budget_s``, when (1) reached the goal, verified
-    densely (a round is ~5 ms here: the budget may be overrun by one round and the check).
+    :func:`round_corners` (Chaikin, cut 1/4: TOPP-RA's duration falls by ~4-7 % over the path
+    with sharp corners, measured) until ``budget_s``, when (1) reached the goal and 30 % of the
+    budget is left, verified densely (a round is ~5 ms here: the budget may be overrun by one
+    round and the check).
     Seeded.
     """
     t0 = time.perf_counter()
@@ -714,7 +717,7 @@ def shortcut_path(
             out = _dedupe(np.concatenate([out[: k1 + 1], p1[None], p2[None], out[k2 + 1 :]]))
             cuts += 1
     checks = checker.checks
-    if rounds and reached and time.perf_counter() < deadline:
+    if rounds and reached and time.perf_counter() < deadline - 0.3 * budget_s:
         out, spent = round_corners(scene, out, max_step, rounds, deadline=deadline)
         checks += spent
     out = out.copy()
