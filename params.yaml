@@ -233,6 +233,7 @@ plan:
   optimize_bases: 8
   optimize_iterations: 20
   optimize_budget_s: 0.2
+  optimize_collision_weight: 0.0
 # Sample trajectories (config.ExportParams): exports/*.mcap and logs/rerun/export/*.rrd.
 export:
   conditions: 3

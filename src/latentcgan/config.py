@@ -561,6 +561,12 @@ class PlanParams:
     optimize_budget_s: float = 0.2
     """Wall-clock budget of the optimisation per query (s); it stops at the last completed
     iterate, then the result is densely verified (a colliding one falls back)."""
+    optimize_collision_weight: float = 0.0
+    """When no candidate is free: weight of the discriminator's collision term added to the
+    objective; a path it frees needs no repair (0: the objective alone, then the repair). Off
+    by default: on the test lines it frees 14 of 29 at 10 with 20 L-BFGS iterations
+    (``benchmarks/optimizer_forms.py``), but within the 0.2 s budget it freed none of the 8
+    fewest-colliding candidates of 10 off-grid queries (issue 22)."""
 
     def validate(self) -> None:
         if self.optimize_form not in ("basis", "waypoints"):
@@ -569,6 +575,8 @@ class PlanParams:
             )
         if self.optimize_bases < 1 or self.optimize_iterations < 0:
             raise InputError("params keys plan.optimize_bases >= 1, optimize_iterations >= 0")
+        if not self.optimize_collision_weight >= 0:
+            raise InputError("params key plan.optimize_collision_weight: expected >= 0")
         if not self.optimize_budget_s > 0:
             raise InputError(
                 f"params key plan.optimize_budget_s={self.optimize_budget_s}: expected > 0"

@@ -76,3 +76,16 @@ def test_bad_plan_params_raise_input_error():
     for bad in ({"optimize_form": "spline"}, {"optimize_budget_s": 0.0}, {"optimize_bases": 0}):
         with pytest.raises(InputError, match="optimize_"):
             PlanParams(**bad).validate()
+
+
+def test_a_colliding_candidate_gets_the_collision_term_then_the_repair(flow, scene):
+    """Left and right of the shelf: no candidate is free, so the optimiser adds D's term (its
+    features computed once per condition) and the repair makes whatever still collides free."""
+    start = np.array([1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
+    goal = np.array([-1.2, -1.0, 1.2, -0.6, 1.57, 0.0])
+    for weight in (10.0, 0.0):
+        planner = planner_for(flow, scene, optimize_collision_weight=weight)
+        result = planner.plan(start, goal, objective="velocity")
+        assert not result.free_without_cag
+        assert result.solved and scene.path_is_free(result.path, max_step=0.01)
+        assert ("discriminator" in planner._gates) == (weight > 0)

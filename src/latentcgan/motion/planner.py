@@ -382,10 +382,15 @@ class Planner:
         cost_before = None
         if objective is not None and self.model is not None:
             basis = p.optimize_form == "basis"  # else the paper's Adam on the waypoints
+            term = 0.0 if free else p.optimize_collision_weight  # none free: bend it out with D
+            if term > 0 and "discriminator" not in self._gates:  # once per condition
+                d = _frozen(self.model.discriminator, self._nets.get("discriminator"))
+                self._nets["discriminator"] = d
+                self._gates["discriminator"] = condition_gates(d, self.depth)
 
-            def dense_free(paths):  # (1, T, 6) -> (1,): the planner's dense check
+            def dense_free(paths):  # (1, T, 6) -> (1,): the dense check, early exit
                 return np.array(
-                    [not segment_collisions(self.scene, paths[0], self.dense_max_step)[1].any()]
+                    [self.scene.path_first_collision(paths[0], self.dense_max_step) is None]
                 )
 
             opt = optimize_paths(
@@ -400,11 +405,14 @@ class Planner:
                 iterations=p.optimize_iterations if basis else p.iterations,
                 lr=1.0 if basis else 3e-4,
                 budget_s=p.optimize_budget_s,
-                verify=dense_free if free else None,  # a colliding start goes to the repair
+                verify=dense_free,  # a colliding result goes to the repair
+                discriminator=self._nets.get("discriminator") if term > 0 else None,
+                discriminator_gates=self._gates.get("discriminator") if term > 0 else None,
+                collision_weight=term,
             )
             generated, latent_path = opt.joint_path[0], opt.latent_path[0]
             cost_before, cost = float(opt.cost_before[0]), float(opt.cost[0])
-            free = free and bool(opt.free[0])
+            free = bool(opt.free[0])
         seconds["optimize"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         path, checks = None, prop.checks
