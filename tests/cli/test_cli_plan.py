@@ -239,5 +239,7 @@ def test_plan_start_equal_goal_stays_put_and_a_tiny_step_goes_straight(
         samples = int(printed.split("s (")[1].split(" samples")[0])
         if name == "same":
             assert duration == 0.0 and samples == 1
+            assert planner == "rrtconnect" or "start = goal" in printed.split("stages:")[1]
+            assert planner == "rrtconnect" or "CAG:             not needed" in printed
         else:
             assert 0 < duration < 0.2

@@ -76,7 +76,7 @@ class Solution:
         """The few lines ``latentcgan plan`` prints."""
         t = self.trajectory
         if self.cag_repaired is None:
-            cag = "not used (rrtconnect)"
+            cag = "not used (rrtconnect)" if self.planner == "rrtconnect" else "not needed"
         elif self.cag_repaired:
             cag = f"repaired {self.cag_stretches} colliding stretch(es) with RRT-Connect"
         else:
@@ -230,6 +230,8 @@ def solve_query(
             stages.append(f"shortened ({params.shorten}, <= {params.shorten_budget_s:g} s)")
         path, planning_s = plan.path, plan.planning_s
         cag_repaired, stretches = plan.repaired, plan.stretches
+        if k == 0:  # nothing was generated, nothing repaired
+            cag_repaired = None
         latent = plan.latent_path
         if plan.cost is not None:
             extra["objective_cost"] = f"{plan.cost:.6g}"
