@@ -71,7 +71,14 @@ def test_optimize_and_timing_stages(repo_copy):
     table3 = (repo / "reports/table3.md").read_text()
     assert "Ours (only CAG)" in table3 and "119.16 ± 2.54" in table3
     assert (repo / "reports/figures/timing_growth.png").stat().st_size > 5_000
-    assert _messages(repo / "logs/episodes/timing.mcap") == 7 * 2 * n  # 7 runs x trials x queries
+    # 7 runs x trials x queries, RRT on the first trial only (timing.rrt_trials: 1)
+    assert tim["overall"]["rrt"]["trials"] == n
+    assert _messages(repo / "logs/episodes/timing.mcap") == 7 * 2 * n + n
+    # issue 23: what the user gets, beside RRT-Connect's
+    assert tim["overall"]["rrtconnect_solve"]["trials"] == 2 * n
+    assert tim["overall"]["ours"]["duration_s"]["n"] == n  # TOPP-RA on the first trial
+    assert tim["ratios_to_rrtconnect"]["ours"]["time_median"] > 0
+    assert "What the user gets" in table3 and "RRT Connect, solve only" in table3
     # issue 12: K = 1 and K rows, the joint-space baseline, CAG never worse than RRT-Connect
     assert "Ours w/o CAG, K = 1" in table3 and "Joint-space curves, K = 4" in table3
     assert tim["candidates"] == 4 and tim["overall"]["joint_curves"]["trials"] == 2 * n
