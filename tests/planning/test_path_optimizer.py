@@ -48,6 +48,16 @@ def test_basis_lbfgs_improves_every_path(objective):
     assert r.free.all() and not r.reverted.any()
 
 
+@pytest.mark.parametrize("objective", ["acceleration", "jerk"])
+def test_the_basis_is_better_conditioned_than_the_waypoints(objective):
+    """On a smooth G, L-BFGS on the waypoints improves every path too, but in the same
+    iterations the scaled sine bases remove far more (the reason the basis form is ours)."""
+    _, waypoints = _run(objective, form="waypoints", iterations=20, tol=0.0)
+    _, basis = _run(objective, iterations=20, tol=0.0)
+    assert np.all(waypoints.cost < waypoints.cost_before)
+    assert np.all(basis.cost < 0.7 * waypoints.cost)
+
+
 def test_ends_fixed_latents_in_cube_and_joint_path_is_g_of_latent():
     line, r = _run("jerk", iterations=15)
     assert np.array_equal(r.latent_path[:, [0, -1]], line[:, [0, -1]].double().numpy())
