@@ -94,8 +94,24 @@ def test_paper_form_is_optimize_latent_paths():
     assert np.allclose(r.cost, ref.cost) and np.all(r.cost <= r.cost_before)
 
 
-def test_colliding_final_iterate_reverts_to_a_free_one():
-    line = _lines()
+def test_groups_of_paths_are_optimised_each_on_their_own():
+    """More paths than path_optimizer.GROUP: each group gets its own L-BFGS, stitched back in
+    order, the same as optimising the groups one by one."""
+    from latentcgan.planning.path_optimizer import GROUP
+
+    line = _lines(n=2 * GROUP + 1)
+    index = np.zeros(len(line), int)
+    whole = optimize_paths(WavyG(), GATES, index, line, "jerk", iterations=10)
+    for lo in range(0, len(line), GROUP):
+        part = optimize_paths(
+            WavyG(), GATES, index[lo : lo + GROUP], line[lo : lo + GROUP], "jerk", iterations=10
+        )
+        np.testing.assert_allclose(whole.latent_path[lo : lo + GROUP], part.latent_path, atol=1e-6)
+
+
+@pytest.mark.parametrize("n", [3, 7])
+def test_colliding_final_iterate_reverts_to_a_free_one(n):
+    line = _lines(n=n)
     index = np.zeros(len(line), int)
     start = optimize_paths(WavyG(), GATES, index, line, "velocity", iterations=0)
     initial = start.joint_path

@@ -14,11 +14,13 @@ curve z(t) from z(0) to z(1) (ends fixed), many paths as one batch. Two forms of
   schedule), as it was.
 
 Step rules: ``lbfgs`` (``torch.optim.LBFGS``, strong-Wolfe line search, history 10) or
-``adam``. The batch loss is the sum over paths of each path's cost divided by its initial
-cost, so each path's gradient is its own (scaled to its size) and a shared line search is not
-dominated by the roughest path. Iterations stop at ``iterations``, when an iteration improves
-that loss by less than ``tol`` relatively (``converged``; L-BFGS's first, a probe step, is not
-judged), or before an evaluation the wall-clock ``budget_s`` would not fit.
+``adam``. Paths go in groups of :data:`GROUP` (4), one L-BFGS each (a line search shared by
+more paths takes the step the roughest allows: 36 paths at once lost half the velocity gain);
+a group's loss is the sum over its paths of each one's cost divided by its initial cost, so
+each path's gradient is its own, scaled to its size. Iterations stop at ``iterations``, when
+an iteration improves that loss by less than ``tol`` relatively (``converged``; L-BFGS's
+first, a probe step, is not judged), or before an evaluation the wall-clock ``budget_s`` would
+not fit.
 
 Each path keeps its best iterate (lowest cost seen, line-search trials included), so its
 returned cost never exceeds its initial cost. With ``verify`` (the real dense collision check)
@@ -65,6 +67,7 @@ METHODS = ("lbfgs", "adam")
 Verify = Callable[..., np.ndarray]
 
 _EDGE = 1e-4  # the initial curve is clamped to [_EDGE, 1 - _EDGE] before the logit
+GROUP = 4  # paths per L-BFGS (benchmarks: 1 is best, 4 nearly so and 30 % faster, 36 worse)
 MAX_EVALS = 3  # L-BFGS evaluations per iteration at most, on average (its line search's budget)
 _FALLBACKS = 4  # earlier iterates tried per colliding path (spread over the run), then the start
 
@@ -233,9 +236,10 @@ def optimize_paths(
                 disc, discriminator_gates, weight, budget_s, t_start, schedule,
             )  # fmt: skip
         else:
-            z_best, iters, converged, history, snapshots = _run(
+            order = ORDER.get(objective, 1) if isinstance(objective, str) else 1
+            z_best, iters, converged, history, snapshots = _grouped(
                 evaluate, z0, obj0, total0, form, bases, method, iterations, lr, tol,
-                budget_s, t_start, ORDER.get(objective, 1) if isinstance(objective, str) else 1,
+                budget_s, t_start, order, GROUP,
             )  # fmt: skip
         with torch.no_grad():
             obj, total, theta = evaluate(z_best)
@@ -356,6 +360,39 @@ def _curve(form: str, z0: torch.Tensor, bases: int, order: int = 1):
     zero = torch.zeros(n, 1, 6, dtype=z0.dtype, device=z0.device)
     c0 = torch.zeros(n, steps - 2, 6, dtype=z0.dtype, device=z0.device)
     return c0, lambda c: through(torch.cat([zero, c, zero], dim=1))  # c (B, T - 2, 6)
+
+
+def _grouped(
+    evaluate, z0, obj0, total0, form, bases, method, iters, lr, tol, budget, t0, order, size
+):
+    """:func:`_run` on groups of ``size`` paths one after the other (each its own L-BFGS: one
+    line search shared by many paths takes the step the roughest allows), stitched back into
+    the batch; the budget is shared (a group that gets no time keeps its start)."""
+    n = len(z0)
+    parts = []
+    for lo in range(0, n, size):
+        rows = torch.arange(lo, min(n, lo + size), device=z0.device)
+
+        def ev(z, sub=None, rows=rows):
+            return evaluate(z, rows if sub is None else rows[sub])
+
+        parts.append(
+            _run(ev, z0[rows], obj0[rows], total0[rows], form, bases, method, iters, lr, tol,
+                 budget, t0, order)
+        )  # fmt: skip
+    if len(parts) == 1:
+        return parts[0]
+    z_best = torch.cat([p[0] for p in parts])
+    longest = max(len(p[3]) for p in parts)
+    sizes = np.array([len(p[0]) for p in parts], dtype=float)
+    history = np.average(
+        [np.pad(p[3], (0, longest - len(p[3])), mode="edge") for p in parts], axis=0, weights=sizes
+    )
+    snapshots = []
+    for k in range(longest - 1):  # iterate k of every group (its last one where it stopped)
+        snap = [p[4][min(k, len(p[4]) - 1)] if p[4] else p[0] for p in parts]
+        snapshots.append(torch.cat(snap))
+    return z_best, max(p[1] for p in parts), all(p[2] for p in parts), list(history), snapshots
 
 
 class _OutOfBudget(Exception):
