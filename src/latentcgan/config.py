@@ -214,6 +214,16 @@ class TrainParams:
     there (its quadratic Bezier control recovered from the points); with fixed points G is free
     between them and bends sharply in the first and last 1/16 of a line (half of the straight
     lines' sum ||a||^2 sits in their first and last 10 of 200 waypoints)."""
+    lambda_smooth: float = 0.0
+    """Extension (issue 22): weight of L_smooth = (W - 2) * mean ||G(z(t + h)) - 2 G(z(t)) +
+    G(z(t - h))||^2 (scaled joints) on the path-distillation lines z(t), h = 1 / (W - 1) with W =
+    ``smooth_waypoints``: an estimate of a W-waypoint line's sum ||a||^2, the quantity Table 2
+    optimises, taken at both ends (t = h, 1 - h, where the flow's lines bend most) and at
+    ``smooth_triplets`` random t per line. Needs ``lambda_path`` > 0 (its lines)."""
+    smooth_triplets: int = 2
+    """L_smooth: random triplet centres per line, besides the two at the ends."""
+    smooth_waypoints: int = 200
+    """L_smooth: waypoints of the lines whose sum ||a||^2 it estimates (plan.steps)."""
     seed: int = 0
     """Seed of the weights, the batches and z."""
     validate_every: int = 1000
@@ -260,6 +270,11 @@ class TrainParams:
             raise InputError(
                 f"params key train.lr_schedule: expected constant or cosine, "
                 f"got {self.lr_schedule!r}"
+            )
+        if self.lambda_smooth < 0 or self.smooth_triplets < 0 or self.smooth_waypoints < 3:
+            raise InputError(
+                "params keys train.lambda_smooth >= 0, smooth_triplets >= 0, smooth_waypoints >= 3"
+                f": got {self.lambda_smooth}, {self.smooth_triplets}, {self.smooth_waypoints}"
             )
         if self.path_sampling not in ("fixed", "stratified"):
             raise InputError(

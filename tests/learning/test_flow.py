@@ -193,3 +193,55 @@ def test_flow_trains_with_stratified_path_targets(tiny_data, one_thread):
     assert fixed.path_t is None
     with pytest.raises(InputError, match="path_sampling"):
         dataclasses.replace(params, path_sampling="random").validate()
+
+
+def test_smooth_triplets_sit_at_both_ends_and_inside_one_waypoint_apart():
+    t = T.smooth_triplets(5, 3, 11, torch.Generator().manual_seed(0)).reshape(5, 5, 3)
+    h = 0.1
+    torch.testing.assert_close(t[:, 0], torch.tensor([0.0, h, 2 * h]).expand(5, 3))
+    torch.testing.assert_close(t[:, 1], torch.tensor([1 - 2 * h, 1 - h, 1.0]).expand(5, 3))
+    torch.testing.assert_close(t[:, :, 2] - t[:, :, 1], torch.full((5, 5), h))
+    assert t.min() >= 0 and t.max() <= 1
+
+
+def test_smoothness_loss_is_sum_a2_of_the_line_and_zero_on_straight_lines():
+    from latentcgan.learning import losses
+
+    line = torch.linspace(0, 1, 3)[None, None, :, None] * torch.ones(2, 4, 3, 6)
+    assert losses.smoothness_loss(line, 200)[0].item() == 0.0
+    bent = line.clone()
+    bent[:, :, 1] += 0.01  # a = -0.02 per joint
+    want = 198 * 6 * 0.02**2
+    assert abs(losses.smoothness_loss(bent, 200)[0].item() - want) < 1e-6
+
+
+def test_flow_trains_with_the_smoothness_term(tiny_data, one_thread):
+    ds, depth = tiny_data
+    ci = np.repeat(np.asarray(ds.condition_index), 2)
+    rng = np.random.default_rng(3)
+    from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
+
+    s, c, g = (rng.uniform(JOINT_LOWER, JOINT_UPPER, (len(ci), 1, 6)) for _ in range(3))
+    paths = {
+        "condition_index": ci,
+        "start": s[:, 0],
+        "goal": g[:, 0],
+        "targets": _bezier(s, c, g, np.linspace(0.0, 1.0, 5)),
+    }
+    params = TrainParams(
+        steps=3,
+        batch_size=16,
+        conditions_per_batch=2,
+        lambda_rec=0.0,
+        lambda_path=1.0,
+        lambda_smooth=10.0,
+        validate_every=3,
+    )
+    data = T.prepare_data(ds, depth, paths)
+    state = T.init_state(FLOW, params, data.depth)
+    batch = T.sample_batch(data, params, torch.Generator().manual_seed(0))
+    assert batch.smooth_t.shape == (len(batch.path_index), 12)
+    metrics = T.train_step(state, batch, params)
+    assert np.isfinite(metrics["loss/smooth"])
+    with pytest.raises(InputError, match="lambda_smooth"):
+        dataclasses.replace(params, lambda_smooth=-1.0).validate()

@@ -171,3 +171,12 @@ def path_loss(
         "train/path_rms": _f(per.mean().sqrt()),
         "train/path_end_rms": _f(torch.cat([per[:, 0], per[:, -1]]).mean().sqrt()),
     }
+
+
+def smoothness_loss(theta: torch.Tensor, waypoints: int) -> tuple[torch.Tensor, dict[str, float]]:
+    """Extension (issue 22): G on triplets (M, S, 3, 6) of a line at t - h, t, t + h (scaled
+    joints) -> (waypoints - 2) x the mean squared second difference: an estimate of the sum
+    ||a||^2 of a ``waypoints``-waypoint line (scaled joints)."""
+    a = theta[:, :, 2] - 2 * theta[:, :, 1] + theta[:, :, 0]
+    loss = (waypoints - 2) * (a**2).sum(dim=-1).mean()
+    return loss, {"loss/smooth": _f(loss)}

@@ -238,6 +238,29 @@ def stratified_targets(
     return t, target
 
 
+def smooth_triplets(m: int, random: int, waypoints: int, gen) -> torch.Tensor:
+    """(m, 3 (2 + random)) line parameters t - h, t, t + h of L_smooth's triplets, h = 1 /
+    (waypoints - 1): centres h and 1 - h (the lines' ends), then ``random`` uniform in
+    [h, 1 - h]."""
+    h = 1.0 / (waypoints - 1)
+    centres = torch.cat(
+        [
+            torch.tensor([h, 1.0 - h]).expand(m, 2),
+            h + (1.0 - 2 * h) * torch.rand(m, random, generator=gen),
+        ],
+        dim=1,
+    )
+    return (centres[:, :, None] + torch.tensor([-h, 0.0, h])).reshape(m, -1)
+
+
+def _smooth_codes(batch, z_s, z_g, pidx) -> tuple[torch.Tensor, torch.Tensor]:
+    """The latent codes (M * 3 S, 6) of L_smooth's triplets on the lines z_s -> z_g, and their
+    condition index."""
+    t = batch.smooth_t.to(z_s.device)[:, :, None]
+    codes = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
+    return codes, pidx.repeat_interleave(t.shape[1])
+
+
 def _line_t(batch, points: int, device) -> torch.Tensor:
     """(M or 1, points, 1) the parameters at which G's latent lines meet their targets."""
     if batch.path_t is not None:
@@ -270,6 +293,7 @@ class Batch:
     path_target: torch.Tensor | None = None  # (M, points, 6)
     path_index: torch.Tensor | None = None  # (M,) into K
     path_t: torch.Tensor | None = None  # (M, points) line parameters (stratified), else None
+    smooth_t: torch.Tensor | None = None  # (M, 3 S) triplets t - h, t, t + h of L_smooth
 
 
 def sample_batch(
@@ -316,6 +340,10 @@ def sample_batch(
         batch.path_goal = data.path_goal[pick]
         batch.path_target = data.path_target[pick]
         batch.path_index = index[:m][keep]
+        if params.lambda_smooth > 0:
+            batch.smooth_t = smooth_triplets(
+                len(batch.path_index), params.smooth_triplets, params.smooth_waypoints, gen
+            )
         if params.path_sampling == "stratified":
             batch.path_t, batch.path_target = stratified_targets(
                 batch.path_start,
@@ -563,6 +591,8 @@ def train_step(
             t = _line_t(batch, points, z_s.device)
             z_line = (z_s[:, None] + t * (z_g - z_s)[:, None]).reshape(-1, 6)
             calls["line"] = (z_line, pidx.repeat_interleave(points))
+            if batch.smooth_t is not None:
+                calls["smooth"] = _smooth_codes(batch, z_s, z_g, pidx)
         pre = dict(zip(calls, _evaluate(g, list(calls.values()), gates_g), strict=True))
     fake = pre["fake"] if pre else g.forward_features(z, gates_g, idx)  # (B, 6)
     l_gan, m = losses.generator_gan_loss(
@@ -602,6 +632,17 @@ def train_step(
         l_path, m_path = losses.path_loss(theta_line.reshape(m, points, 6), batch.path_target, w)
         metrics.update(m_path)
         total = total + params.lambda_path * l_path
+        if batch.smooth_t is not None:
+            if pre:
+                theta_smooth = pre["smooth"]
+            else:
+                codes, cidx = _smooth_codes(batch, z_s, z_g, pidx)
+                theta_smooth = g.forward_features(codes, gates_g, cidx)
+            l_smooth, m_smooth = losses.smoothness_loss(
+                theta_smooth.reshape(m, -1, 3, 6), params.smooth_waypoints
+            )
+            metrics.update(m_smooth)
+            total = total + params.lambda_smooth * l_smooth
     if hard is not None:
         fake_h = g.forward_features(hard[1], gates_g, hard[0])
         l_hg, m = losses.hard_negative_g_loss(
