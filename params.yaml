@@ -168,6 +168,7 @@ optimize:
   collision_weight: 1.0
   collision_objective: velocity
   # our form beside the paper's (issue 22, path_optimizer): the curve + sine bases, L-BFGS
+  basis_form: basis+waypoints
   basis_bases: 8
   basis_iterations: 20
   basis_tol: 0.001

@@ -19,6 +19,7 @@ waypoints, 30 iterations at lr 3e-4 (cosine), as ``metrics/optimize.json`` has i
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import platform
 import time
 from pathlib import Path
@@ -55,6 +56,12 @@ CONFIGS = [
         ("velocity", "jerk"),
     ),
     ("waypoints, L-BFGS <= 20 it", {"form": "waypoints", "iterations": 20}, OBJECTIVES),
+    (
+        "basis 8, L-BFGS <= 20 it, then the paper's Adam",
+        {"then_paper": True},
+        ("acceleration", "jerk"),
+    ),
+    ("basis+waypoints, L-BFGS <= 20 + 20 it", {"form": "basis+waypoints"}, (*OBJECTIVES, "user")),
 ]
 COLLISION = [
     ("paper: waypoints, Adam 30 it + D, w 1", {**PAPER, "collision_weight": 1.0}),
@@ -108,6 +115,21 @@ def main() -> None:
         kw = dict(kw)
         if kw.get("collision_weight", 0) > 0:
             kw.update(discriminator=model.discriminator, discriminator_gates=d_gates)
+        if kw.pop("then_paper", False):  # the basis first, the paper's Adam from its result
+            first = optimize_paths(
+                model.generator, g_gates, index[rows], line[rows], objective, verify=verify
+            )
+            second = optimize_paths(
+                model.generator, g_gates, index[rows], first.latent_path, objective,
+                verify=verify, **PAPER,
+            )  # fmt: skip
+            return dataclasses.replace(
+                second,
+                cost_before=first.cost_before,
+                reverted=first.reverted | second.reverted,
+                iterations=first.iterations + second.iterations,
+                seconds=first.seconds + second.seconds,
+            )
         return optimize_paths(
             model.generator, g_gates, index[rows], line[rows], objective, verify=verify, **kw
         )

@@ -567,8 +567,10 @@ class PlanParams:
     optimize_form: str = "basis"
     """How ``plan(objective=...)`` optimises the chosen candidate (issue 22,
     ``planning.path_optimizer``): ``basis`` (ours: the curve plus ``optimize_bases`` smooth
-    sine bases per latent dimension, L-BFGS) or ``waypoints`` (the paper: Adam on every
-    interior waypoint, ``iterations`` steps at lr 3e-4)."""
+    sine bases per latent dimension, L-BFGS), ``basis+waypoints`` (that, then L-BFGS on every
+    interior waypoint from its result: best on the jagged flow models, twice the time) or
+    ``waypoints`` (the paper: Adam on every interior waypoint, ``iterations`` steps at lr
+    3e-4)."""
     optimize_bases: int = 8
     """Sine bases per latent dimension of the ``basis`` form."""
     optimize_iterations: int = 20
@@ -584,9 +586,10 @@ class PlanParams:
     fewest-colliding candidates of 10 off-grid queries (issue 22)."""
 
     def validate(self) -> None:
-        if self.optimize_form not in ("basis", "waypoints"):
+        if self.optimize_form not in ("basis", "basis+waypoints", "waypoints"):
             raise InputError(
-                f"params key plan.optimize_form={self.optimize_form!r}: expected basis or waypoints"
+                f"params key plan.optimize_form={self.optimize_form!r}: expected basis, "
+                "basis+waypoints or waypoints"
             )
         if self.optimize_bases < 1 or self.optimize_iterations < 0:
             raise InputError("params keys plan.optimize_bases >= 1, optimize_iterations >= 0")
@@ -665,8 +668,13 @@ class OptimizeParams:
     """Weight of the discriminator-logit collision term in the extra run; 0 skips that run."""
     collision_objective: str = "velocity"
     """Objective the collision term is added to (compared with the same objective alone)."""
+    basis_form: str = "basis+waypoints"
+    """Our form (issue 22, ``path_optimizer``): ``basis`` (the line + sine bases, L-BFGS) or
+    ``basis+waypoints`` (then L-BFGS on every waypoint from its result; the best of
+    ``benchmarks/optimizer_forms.py`` on the jagged flow models: v x0.78, a x0.88, j x0.83
+    median where the basis alone gives x0.87, x1.00, x1.00)."""
     basis_bases: int = 8
-    """Our form (issue 22, ``path_optimizer``): sine bases per latent dimension."""
+    """Our form: sine bases per latent dimension."""
     basis_iterations: int = 20
     """Our form: L-BFGS iterations (strong Wolfe; it stops earlier when converged)."""
     basis_tol: float = 1e-3
@@ -689,6 +697,11 @@ class OptimizeParams:
         if self.basis_bases < 1 or self.basis_iterations < 0 or not self.basis_tol >= 0:
             raise InputError(
                 "params keys optimize.basis_bases >= 1, basis_iterations >= 0, basis_tol >= 0"
+            )
+        if self.basis_form not in ("basis", "basis+waypoints"):
+            raise InputError(
+                f"params key optimize.basis_form={self.basis_form!r}: expected basis or "
+                "basis+waypoints"
             )
         if not self.basis_collision_weight >= 0:
             raise InputError("params key optimize.basis_collision_weight: expected >= 0")

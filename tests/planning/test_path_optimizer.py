@@ -58,6 +58,15 @@ def test_the_basis_is_better_conditioned_than_the_waypoints(objective):
     assert np.all(basis.cost < 0.7 * waypoints.cost)
 
 
+@pytest.mark.parametrize("objective", ["acceleration", "jerk"])
+def test_basis_then_waypoints_is_no_worse_than_the_basis(objective):
+    _, basis = _run(objective, iterations=20, tol=0.0)
+    line, both = _run(objective, form="basis+waypoints", iterations=20, tol=0.0)
+    assert np.all(both.cost <= basis.cost * (1 + 1e-6)) and np.any(both.cost < basis.cost)
+    assert np.array_equal(both.latent_path[:, [0, -1]], line[:, [0, -1]].double().numpy())
+    assert len(both.history) == both.iterations + 1
+
+
 def test_ends_fixed_latents_in_cube_and_joint_path_is_g_of_latent():
     line, r = _run("jerk", iterations=15)
     assert np.array_equal(r.latent_path[:, [0, -1]], line[:, [0, -1]].double().numpy())

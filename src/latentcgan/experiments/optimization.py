@@ -6,7 +6,8 @@ waypoints, G), densely checked. Two optimisers run from the same lines
 
 - the **paper's form**: Adam on the interior waypoints (``iterations`` at ``lr``, cosine);
 - **ours** (issue 22): the line plus ``basis_bases`` sine bases per latent dimension, L-BFGS
-  with a strong-Wolfe line search, up to ``basis_iterations``, stopping when converged.
+  with a strong-Wolfe line search, up to ``basis_iterations``, stopping when converged; with
+  ``basis_form: basis+waypoints`` then as many L-BFGS iterations on every waypoint.
 
 Both densely verify what they return (a path that became colliding returns its last densely
 free iterate, else its line: *reverted*), so every optimised path is free. The objectives run
@@ -175,7 +176,7 @@ def run_optimize(
                     index[b],
                     line[b],
                     objective,
-                    form="basis" if ours else "waypoints",
+                    form=params.basis_form if ours else "waypoints",
                     bases=params.basis_bases,
                     method="lbfgs" if ours else "adam",
                     iterations=params.basis_iterations if ours else params.iterations,
@@ -246,6 +247,7 @@ def summarize(sets: list[PathSet], params: OptimizeParams) -> dict:
         "forms": {
             "paper": {"iterations": params.iterations, "lr": params.lr, "method": "adam"},
             "ours": {
+                "form": params.basis_form,
                 "bases": params.basis_bases,
                 "iterations": params.basis_iterations,
                 "tol": params.basis_tol,
@@ -345,7 +347,12 @@ def table2_markdown(metrics: dict, params: OptimizeParams) -> str:
         f"{params.lr:g} ({params.schedule}), all paths as one batch.",
         f"- {FORM_LABELS['ours']}: the line plus {params.basis_bases} sine bases per latent "
         f"dimension, ≤ {params.basis_iterations} L-BFGS iterations (strong Wolfe), stop at a "
-        f"relative improvement < {params.basis_tol:g}.",
+        f"relative improvement < {params.basis_tol:g}"
+        + (
+            f"; then as many on every waypoint from its result (`{params.basis_form}`)."
+            if params.basis_form == "basis+waypoints"
+            else "."
+        ),
         f"- α = {params.alpha:g}, β = {params.beta:g}. Wall times: `reports/timings.md`.",
         "",
         "| Target | form | paths (improved) | reverted | Σ‖v‖² | Σ‖a‖² | Σ‖j‖² | Δv | Δa | Δj | "

@@ -381,7 +381,7 @@ class Planner:
         t1 = time.perf_counter()
         cost_before = None
         if objective is not None and self.model is not None:
-            basis = p.optimize_form == "basis"  # else the paper's Adam on the waypoints
+            basis = p.optimize_form != "waypoints"  # L-BFGS; else the paper's Adam
             term = 0.0 if free else p.optimize_collision_weight  # none free: bend it out with D
             if term > 0 and "discriminator" not in self._gates:  # once per condition
                 d = _frozen(self.model.discriminator, self._nets.get("discriminator"))

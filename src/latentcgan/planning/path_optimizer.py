@@ -12,6 +12,9 @@ curve z(t) from z(0) to z(1) (ends fixed), many paths as one batch. Two forms of
 - ``waypoints``: every interior waypoint is a parameter (a logit offset with L-BFGS). With
   ``method="adam"`` it is the paper's ``latent.optimize_latent_paths`` (projected Adam, cosine
   schedule), as it was.
+- ``basis+waypoints``: the basis form, then the waypoints form (L-BFGS) from its result, each
+  up to ``iterations``: the smooth bases are far better conditioned on a smooth G; the
+  waypoints remove what a G that is jagged at the waypoint scale adds (the committed flow's).
 
 Step rules: ``lbfgs`` (``torch.optim.LBFGS``, strong-Wolfe line search, history 10) or
 ``adam``. Paths go in groups of :data:`GROUP` (4), one L-BFGS each (a line search shared by
@@ -59,7 +62,7 @@ from latentcgan.planning.latent import (
 from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
 
 OBJECTIVES = LATENT_OBJECTIVES  # velocity, acceleration, jerk, mix, length
-FORMS = ("basis", "waypoints")
+FORMS = ("basis", "waypoints", "basis+waypoints")
 METHODS = ("lbfgs", "adam")
 #: A dense collision check: joint paths (B, T, 6) radians (numpy) -> (B,) bool, True = free.
 #: It may take a keyword ``rows`` (m,): then the fallback passes only the m paths it needs
@@ -148,7 +151,7 @@ def _validate(objective, form, method, iterations, bases, lr, tol, budget_s, wei
         raise InputError(f"iterations={iterations!r}: expected an integer >= 0")
     if iterations < 0:
         raise InputError(f"iterations={iterations}: expected >= 0")
-    if form == "basis" and (not isinstance(bases, (int, np.integer)) or bases < 1):
+    if form != "waypoints" and (not isinstance(bases, (int, np.integer)) or bases < 1):
         raise InputError(f"bases={bases!r}: expected an integer >= 1")
     if not (isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0):
         raise InputError(f"lr={lr!r}: expected a positive step size")
@@ -237,10 +240,20 @@ def optimize_paths(
             )  # fmt: skip
         else:
             order = ORDER.get(objective, 1) if isinstance(objective, str) else 1
+            first = "basis" if form == "basis+waypoints" else form
             z_best, iters, converged, history, snapshots = _grouped(
-                evaluate, z0, obj0, total0, form, bases, method, iterations, lr, tol,
+                evaluate, z0, obj0, total0, first, bases, method, iterations, lr, tol,
                 budget_s, t_start, order, GROUP,
             )  # fmt: skip
+            if form == "basis+waypoints":  # then every waypoint, from the basis' result
+                with torch.no_grad():
+                    obj1, total1, _ = evaluate(z_best)
+                z_best, iters2, converged, history2, snapshots2 = _grouped(
+                    evaluate, z_best, obj1, total1, "waypoints", bases, method, iterations, lr,
+                    tol, budget_s, t_start, order, GROUP,
+                )  # fmt: skip
+                iters, history = iters + iters2, history + history2[1:]
+                snapshots = snapshots + snapshots2
         with torch.no_grad():
             obj, total, theta = evaluate(z_best)
             worse = total > total0  # rounding only: each path's kept iterate is its best
