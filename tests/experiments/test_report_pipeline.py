@@ -1,30 +1,66 @@
-"""Issue 7: the whole pipeline at tiny size through `dvc repro`, and the report it produces."""
+"""Issue 7: the whole pipeline at tiny size, as `make repro PROFILE=tiny` runs it, and the
+report it produces; issue 25: in its own workspace, the checkout left as it was."""
 
 import hashlib
 import subprocess
 from pathlib import Path
 
+import pytest
 import yaml
-from conftest import BIN, run_in
+from conftest import BIN, copy_repo, run_in
 
 FIGURES = ("scene", "training", "table1_success", "table2_changes", "table3_times", "trajectory")
 
+#: What a profile run must leave byte for byte as it was in the checkout (and git status clean).
+SHIPPED = ("models", "reports", "metrics", "plots", "dvc.lock", "params.yaml")
 
-def test_whole_tiny_pipeline_and_report(repo_copy):
-    # as `make repro` runs it: upstream, the train stages two at a time (recorded by
-    # `dvc commit`), then the rest; the forced sequential rerun at the end checks that the
-    # parallel trainings wrote the same bytes as `dvc repro` does
-    dvc = str(BIN / "dvc")
-    run_in(repo_copy, [dvc, "repro", "conditions", "collect", "path_targets"], timeout=1500)
-    out = run_in(
-        repo_copy,
-        [str(BIN / "python"), "-m", "latentcgan.experiments.parallel_train", "--jobs", "2"],
-        timeout=1500,
-    ).stdout
+
+def _shipped(repo: Path) -> dict[str, str]:
+    files = [repo / p for p in SHIPPED if (repo / p).is_file()]
+    files += [f for p in SHIPPED if (repo / p).is_dir() for f in sorted((repo / p).rglob("*"))]
+    return {
+        str(f.relative_to(repo)): hashlib.md5(f.read_bytes()).hexdigest()
+        for f in files
+        if f.is_file()
+    }
+
+
+@pytest.fixture(scope="module")
+def profile_run(tmp_path_factory):
+    """`make repro PROFILE=tiny` in a copy of the repository with its default params.yaml:
+    (the copy, its shipped files' md5 before, make's output)."""
+    repo = copy_repo(tmp_path_factory.mktemp("make") / "repo", profile=None)
+    before = _shipped(repo)
+    assert len(before) > 20 and "models/full/model.pt" in before
+    venv = BIN.parent  # this venv, already installed: make must not reinstall it
+    make = ["make", "-o", f"{BIN}/.installed", "-o", "system-packages", "repro"]
+    out = run_in(repo, [*make, "PROFILE=tiny", f"VENV={venv}"], timeout=1500).stdout
+    return repo, before, out
+
+
+def test_make_repro_profile_leaves_the_checkout_unchanged(profile_run):
+    repo, before, out = profile_run
+    assert _shipped(repo) == before  # models/, reports/, metrics/, dvc.lock, params.yaml
+    git = subprocess.run(
+        ["git", "status", "--porcelain"], cwd=repo, capture_output=True, text=True, check=True
+    )
+    assert git.stdout == "", git.stdout  # and every other tracked file
+    ws = repo / ".profiles/tiny"
+    assert "steps: 12" in (ws / "params.yaml").read_text()  # the profile, applied there
+    assert "report:  .profiles/tiny/reports/REPORT.md" in out, out[-3000:]  # printed at the end
+    assert (ws / "models/full/model.pt").read_bytes() != (
+        repo / "models/full/model.pt"
+    ).read_bytes()
+
+
+def test_whole_tiny_pipeline_and_report(profile_run):
+    # what `make repro` ran: upstream, the train stages two at a time, then the other stages
+    # two at a time in dependency order (each recorded by `dvc commit`), then `dvc repro`; the
+    # forced sequential rerun at the end checks that they wrote the bytes `dvc repro` writes
+    repo, _, out = profile_run
+    repo_copy = repo / ".profiles/tiny"
     assert "stale train stage(s)" in out and "FAILED" not in out, out
-    status = run_in(repo_copy, [dvc, "status", "train"]).stdout
-    assert "up to date" in status, status  # dvc.lock records the parallel runs
-    run_in(repo_copy, [dvc, "repro"], timeout=1500)
+    assert "parallel_stages: " in out and "with those downstream" in out, out
     report = (repo_copy / "reports/REPORT.md").read_text()
     for heading in (
         "## Data (`collect`)",
