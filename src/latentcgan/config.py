@@ -547,8 +547,11 @@ class PlanParams:
     """How the found path is shortened (objective none or ``length`` only; issue 23):
     ``shortcut`` (ours: greedy farthest reach + random shortcuts, densely checked), ``ompl``
     (OMPL's PathSimplifier, what RRT-Connect gets) or ``none`` (the paper: CAG's window only)."""
-    shorten_budget_s: float = 0.04
-    """Wall-clock budget of the shortening per query (s); it stops with what it has."""
+    shorten_budget_s: float | None = 0.04
+    """Wall-clock budget of the shortening per query (s); it stops with what it has. ``null``:
+    no clock, only its counted work (greedy pass, 16 shortcuts, 2 corner roundings), so the
+    path depends on the inputs alone, not on the machine's load (the export stage's setting:
+    every wall-clock budget of this section makes the same query's result load-dependent)."""
     repair: str = "auto"
     """When no candidate is free: ``auto`` (CAG unless the best candidate has more than
     ``repair_max_stretches`` colliding stretches, CAG bounded by ``repair_budget_s``, then a
@@ -560,10 +563,10 @@ class PlanParams:
     """``repair: auto``: colliding stretches spanning more than this together (rad, the largest
     joint move between each stretch's free ends, summed) -> direct RRT-Connect (measured: the
     flow's end stretches span 0.8-2 rad, where a bridge costs what start -> goal does)."""
-    repair_budget_s: float = 0.05
+    repair_budget_s: float | None = 0.05
     """``repair: auto``: time CAG may spend on the stretches before the direct RRT-Connect (s;
     about one RRT-Connect solve here, so the worst case is the candidates + CAG's budget + one
-    RRT-Connect call)."""
+    RRT-Connect call; ``null``: no limit but ``timeout_s``)."""
     optimize_form: str = "basis"
     """How ``plan(objective=...)`` optimises the chosen candidate (issue 22,
     ``planning.path_optimizer``): ``basis`` (ours: the curve plus ``optimize_bases`` smooth
@@ -575,9 +578,10 @@ class PlanParams:
     """Sine bases per latent dimension of the ``basis`` form."""
     optimize_iterations: int = 20
     """L-BFGS iterations of the ``basis`` form (it stops earlier when converged)."""
-    optimize_budget_s: float = 0.2
+    optimize_budget_s: float | None = 0.2
     """Wall-clock budget of the optimisation per query (s); it stops at the last completed
-    iterate, then the result is densely verified (a colliding one falls back)."""
+    iterate, then the result is densely verified (a colliding one falls back). ``null``: only
+    ``optimize_iterations`` and the convergence test stop it."""
     optimize_collision_weight: float = 0.0
     """When no candidate is free: weight of the discriminator's collision term added to the
     objective; a path it frees needs no repair (0: the objective alone, then the repair). Off
@@ -595,7 +599,7 @@ class PlanParams:
             raise InputError("params keys plan.optimize_bases >= 1, optimize_iterations >= 0")
         if not self.optimize_collision_weight >= 0:
             raise InputError("params key plan.optimize_collision_weight: expected >= 0")
-        if not self.optimize_budget_s > 0:
+        if self.optimize_budget_s is not None and not self.optimize_budget_s > 0:
             raise InputError(
                 f"params key plan.optimize_budget_s={self.optimize_budget_s}: expected > 0"
             )
@@ -615,7 +619,7 @@ class PlanParams:
             raise InputError(
                 f"params key plan.repair={self.repair!r}: expected auto, cag or direct"
             )
-        if not (self.shorten_budget_s >= 0 and self.repair_budget_s >= 0):
+        if any(b is not None and not b >= 0 for b in (self.shorten_budget_s, self.repair_budget_s)):
             raise InputError("params keys plan.shorten_budget_s, repair_budget_s: expected >= 0")
         if self.repair_max_stretches < 0 or not self.repair_max_span >= 0:
             raise InputError(

@@ -202,6 +202,8 @@ def test_smooth_triplets_sit_at_both_ends_and_inside_one_waypoint_apart():
     torch.testing.assert_close(t[:, 1], torch.tensor([1 - 2 * h, 1 - h, 1.0]).expand(5, 3))
     torch.testing.assert_close(t[:, :, 2] - t[:, :, 1], torch.full((5, 5), h))
     assert t.min() >= 0 and t.max() <= 1
+    # a batch without path-distillation lines (tiny sizes) has no triplets, and no crash
+    assert T.smooth_triplets(0, 3, 11, torch.Generator().manual_seed(0)).shape == (0, 15)
 
 
 def test_smoothness_loss_is_sum_a2_of_the_line_and_zero_on_straight_lines():

@@ -19,6 +19,7 @@ Outputs (file stem ``c<grid index>_q<query index>_<objective>``):
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +58,11 @@ def export_samples(
     chosen = list(dict.fromkeys(queries.condition_index[test].tolist()))[: params.conditions]
     if not chosen:
         raise InputError(f"{queries_path}: no test queries to export")
+    # the files must be the same bytes for the same inputs whatever the machine's load: no
+    # wall-clock budget decides where the planner stops (counted work and seeds only)
+    plan_params = dataclasses.replace(
+        plan_params, shorten_budget_s=None, repair_budget_s=None, optimize_budget_s=None
+    )
     model = None
     if params.planner == "latent":
         from latentcgan.learning.models import load_model

@@ -250,7 +250,7 @@ def smooth_triplets(m: int, random: int, waypoints: int, gen) -> torch.Tensor:
         ],
         dim=1,
     )
-    return (centres[:, :, None] + torch.tensor([-h, 0.0, h])).reshape(m, -1)
+    return (centres[:, :, None] + torch.tensor([-h, 0.0, h])).reshape(m, 3 * centres.shape[1])
 
 
 def _smooth_codes(batch, z_s, z_g, pidx) -> tuple[torch.Tensor, torch.Tensor]:

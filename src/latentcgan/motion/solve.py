@@ -211,10 +211,10 @@ def solve_query(
         if objective != "none" and k:
             stages.append(
                 f"L-BFGS on {objective} ({params.optimize_bases} bases, <= "
-                f"{params.optimize_iterations} it., {params.optimize_budget_s:g} s)"
+                f"{params.optimize_iterations} it., {_budget(params.optimize_budget_s)})"
                 if params.optimize_form == "basis"
                 else f"Adam on {objective} ({params.iterations} it., <= "
-                f"{params.optimize_budget_s:g} s)"
+                f"{_budget(params.optimize_budget_s)})"
             )
         if k:
             stages.append("G")
@@ -227,7 +227,7 @@ def solve_query(
         if plan.status.startswith("direct"):
             stages[-1] = "CAG (" + plan.status + ")"
         if plan.seconds.get("shorten", 0.0) > 0:
-            stages.append(f"shortened ({params.shorten}, <= {params.shorten_budget_s:g} s)")
+            stages.append(f"shortened ({params.shorten}, {_budget(params.shorten_budget_s)})")
         path, planning_s = plan.path, plan.planning_s
         cag_repaired, stretches = plan.repaired, plan.stretches
         if k == 0:  # nothing was generated, nothing repaired
@@ -283,3 +283,8 @@ def solve_query(
         clearance_margin=margin,
         min_env_clearance=float(np.min(checked.env_clearance)),
     )
+
+
+def _budget(seconds: float | None) -> str:
+    """A plan budget for the stage line: ``<= 0.2 s`` or ``no clock`` (None)."""
+    return "no clock" if seconds is None else f"<= {seconds:g} s"

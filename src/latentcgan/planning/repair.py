@@ -641,7 +641,7 @@ def shortcut_path(
     scene: Scene,
     path: np.ndarray,
     max_step: float = DEFAULT_RESOLUTION,
-    budget_s: float = 0.05,
+    budget_s: float | None = 0.05,
     seed: int = 0,
     tries: int = 16,
     rounds: int = 2,
@@ -661,7 +661,8 @@ def shortcut_path(
     :func:`round_corners` (Chaikin, cut 1/4: TOPP-RA's duration falls by ~4-7 % over the path
     with sharp corners, measured) until ``budget_s``, when (1) reached the goal and 30 % of the
     budget is left, verified densely (a round is ~5 ms here: the budget may be overrun by one
-    round and the check).
+    round and the check). ``budget_s=None``: no clock, all of (1), ``tries`` and ``rounds``
+    (the result then depends on the inputs alone).
     Seeded.
     """
     t0 = time.perf_counter()
@@ -669,6 +670,8 @@ def shortcut_path(
     path = _dedupe(original)
     before = joint_length(path)
     checker = _Checker(scene, max_step)
+    if budget_s is None:
+        budget_s = float("inf")
     deadline = t0 + max(0.0, budget_s)
     n = len(path)
     if n <= 2:
@@ -766,7 +769,7 @@ def simplify_ompl(
     scene: Scene,
     path: np.ndarray,
     max_step: float = DEFAULT_RESOLUTION,
-    budget_s: float = 0.05,
+    budget_s: float | None = 0.05,
     seed: int = 0,
 ) -> ShortenResult:
     """OMPL's ``PathSimplifier.simplify`` (vertex reduction, shortcuts, B-spline smoothing,
@@ -790,7 +793,9 @@ def simplify_ompl(
         for i in _JOINTS:
             s[i] = float(posture[i])
         geometric.append(s)
-    og.PathSimplifier(info).simplify(geometric, float(max(budget_s, 1e-4)))
+    # no clock (None): OMPL's simplify has a time cap only; 1 s is far beyond what it uses here
+    limit = 1.0 if budget_s is None else budget_s
+    og.PathSimplifier(info).simplify(geometric, float(max(limit, 1e-4)))
     out = np.array(
         [
             [geometric.getState(k)[i] for i in _JOINTS]
@@ -812,7 +817,7 @@ def shorten_path(
     path: np.ndarray,
     method: str = "shortcut",
     max_step: float = DEFAULT_RESOLUTION,
-    budget_s: float = 0.05,
+    budget_s: float | None = 0.05,
     seed: int = 0,
 ) -> ShortenResult:
     """Shorten a densely free path with ``method`` (:data:`SHORTEN_METHODS`) in ``budget_s``."""
