@@ -1,0 +1,184 @@
+"""What a user of ``latentcgan plan`` gets at conditions off the grid (issues 22 and 23).
+
+Run: ``.venv/bin/python benchmarks/offgrid_plan.py [--conditions 4] [--per-condition 6]``.
+Conditions: ``--conditions`` shelf poses drawn uniformly inside the grid's span but off every
+grid point (at least 1 cm away in x, y and h); per condition, ``--per-condition`` start/goal
+pairs from the region boxes (``world.regions``: all six region pairs in turn), free and keeping
+the clearance margin. Each query is answered, through ``motion.solve.solve_query`` exactly as
+``latentcgan plan`` does (the checkout's ``plan`` and ``trajectory`` params, one loaded
+``Planner`` per condition, warmed before the clock), by: ``rrtconnect``; ``latent`` with
+objective ``none``; and ``latent`` with objective ``jerk``. Per answer: planning time, joint-space
+length, trajectory duration after TOPP-RA, peak jerk and RMS jerk of the 500 Hz samples. Ratios
+are of medians (and means for planning time) on the same queries, in one process. Writes
+``reports/offgrid_plan.md`` and ``.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from latentcgan.config import find_checkout, planning_params
+from latentcgan.files import write_json, write_text
+from latentcgan.hardware import machine_description
+from latentcgan.learning.models import load_model
+from latentcgan.motion.planner import Planner
+from latentcgan.motion.solve import PlanningError, solve_query
+from latentcgan.motion.trajectory import TrajectoryError
+from latentcgan.world import conditions as grid_conditions
+from latentcgan.world.regions import REGIONS, sample_region_postures
+from latentcgan.world.scene import Condition, Scene
+
+RUNS = (("rrtconnect", "none"), ("latent", "none"), ("latent", "jerk"))
+
+
+def off_grid_conditions(rng, n: int) -> list[Condition]:
+    grid = np.array([g.condition.as_array() for g in grid_conditions.grid()])
+    lo, hi = grid.min(axis=0), grid.max(axis=0)
+    out = []
+    while len(out) < n:
+        c = rng.uniform(lo, hi)
+        if np.min(np.max(np.abs(grid - c), axis=1)) >= 0.01:
+            out.append(Condition(*map(float, c)))
+    return out
+
+
+def figures(sol) -> dict[str, float]:
+    t = sol.trajectory
+    a = np.asarray(t.acceleration)
+    jerk = np.diff(a, axis=0) * t.sample_rate_hz if len(a) > 1 else np.zeros((1, 6))
+    return {
+        "planning_s": sol.planning_s,
+        "joint_length_rad": float(np.linalg.norm(np.diff(sol.joint_path, axis=0), axis=1).sum()),
+        "duration_s": float(t.duration),
+        "peak_jerk": float(np.abs(jerk).max()),
+        "rms_jerk": float(np.sqrt((jerk**2).sum(axis=1).mean())),
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--conditions", type=int, default=4)
+    ap.add_argument("--per-condition", type=int, default=6)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--note", default="", help="what else ran on the machine")
+    ap.add_argument("--out", default="reports/offgrid_plan")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    plan, traj = planning_params(find_checkout())
+    model = load_model(f"models/{plan.variant}/model.pt")
+    rng = np.random.default_rng(args.seed)
+    scene = Scene()
+    margin_scene = scene.with_clearance(traj.clearance)
+    pairs = [(a, b) for i, a in enumerate(REGIONS) for b in REGIONS[i + 1 :]]
+    rows = []
+    for condition in off_grid_conditions(rng, args.conditions):
+        scene.set_condition(condition)
+        planner = Planner(model, plan, scene)
+        planner.set_condition(depth=scene.depth_image())
+        for q in range(args.per_condition):
+            a, b = pairs[q % len(pairs)]
+            while True:  # free postures that keep the clearance margin (plan refuses others)
+                ends = list(sample_region_postures(scene, (a, b), rng))
+                if not margin_scene.collides(np.stack(ends)).any():
+                    break
+            if len(rows) == 0:  # warm the planner (torch's first calls) before any clock
+                solve_query(scene, *ends, "latent", "jerk", model, params=plan,
+                            trajectory_params=traj, latent_planner=planner)  # fmt: skip
+            row = {"condition": condition.as_array().tolist(), "pair": f"{a}-{b}"}
+            for name, objective in RUNS:
+                key = f"{name}/{objective}"
+                try:
+                    sol = solve_query(scene, *ends, name, objective, model, params=plan,
+                                      trajectory_params=traj, latent_planner=planner)  # fmt: skip
+                    row[key] = figures(sol)
+                except (PlanningError, TrajectoryError) as exc:
+                    row[key] = {"failed": str(exc)}
+            rows.append(row)
+            print(len(rows), row["pair"], {k: v.get("planning_s") for k, v in row.items()
+                                            if isinstance(v, dict)})  # fmt: skip
+    summary = {}
+    for name, objective in RUNS:
+        key = f"{name}/{objective}"
+        ok = [r[key] for r in rows if "failed" not in r[key]]
+        summary[key] = {"solved": len(ok), "queries": len(rows)}
+        for f in ("planning_s", "joint_length_rad", "duration_s", "peak_jerk", "rms_jerk"):
+            vals = np.array([r[f] for r in ok])
+            summary[key][f"{f}_median"] = float(np.median(vals)) if len(vals) else None
+            summary[key][f"{f}_mean"] = float(np.mean(vals)) if len(vals) else None
+    both = [r for r in rows if all("failed" not in r[f"{n}/{o}"] for n, o in RUNS)]
+
+    def paired(f, num, den, stat=np.median):
+        x = np.array([r[num][f] for r in both])
+        y = np.array([r[den][f] for r in both])
+        return float(stat(x) / stat(y)) if len(both) else None
+
+    ratios = {
+        "ours_vs_rrtconnect": {
+            f"{f}_{s.__name__}": paired(f, "latent/none", "rrtconnect/none", s)
+            for f in ("planning_s", "joint_length_rad", "duration_s", "peak_jerk")
+            for s in (np.median, np.mean)
+        },
+        "jerk_vs_none": {
+            "added_planning_ms_median": float(
+                np.median(
+                    [r["latent/jerk"]["planning_s"] - r["latent/none"]["planning_s"] for r in both]
+                )
+                * 1e3
+            )
+            if both
+            else None,  # fmt: skip
+            "rms_jerk_ratio_median": float(
+                np.median(
+                    [r["latent/jerk"]["rms_jerk"] / r["latent/none"]["rms_jerk"] for r in both]
+                )
+            )
+            if both
+            else None,  # fmt: skip
+        },
+    }
+    machine = machine_description(1)
+    lines = [
+        "# `latentcgan plan` at conditions off the grid (issues 22, 23)",
+        "",
+        f"`benchmarks/offgrid_plan.py --conditions {args.conditions} --per-condition "
+        f"{args.per_condition} --seed {args.seed}`: {len(rows)} region-to-region queries at "
+        f"{args.conditions} shelf poses off the grid, each answered by RRT-Connect, Ours "
+        "(objective none) and Ours (objective jerk) through `solve_query` with the checkout's "
+        f"`plan`/`trajectory` params, in one process. Machine: {machine}. {args.note}",
+        "",
+        "| planner | solved | planning ms median / mean | joint length rad median "
+        "| duration s median | peak jerk median | RMS jerk median |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key, s in summary.items():
+
+        def g(f, scale=1.0, fmt=".1f", s=s):
+            v = s[f]
+            return "–" if v is None else format(v * scale, fmt)
+
+        lines.append(
+            f"| {key} | {s['solved']} / {s['queries']} | {g('planning_s_median', 1e3)} / "
+            f"{g('planning_s_mean', 1e3)} | {g('joint_length_rad_median', fmt='.2f')} | "
+            f"{g('duration_s_median', fmt='.2f')} | {g('peak_jerk_median', fmt='.0f')} | "
+            f"{g('rms_jerk_median', fmt='.1f')} |"
+        )
+    lines += ["", f"Ratios on the {len(both)} queries every run solved:", ""]
+    for group, vals in ratios.items():
+        lines.append(
+            f"- {group}: " + ", ".join(
+                f"{k} {'–' if v is None else format(v, '.3g')}" for k, v in vals.items())
+        )  # fmt: skip
+    out = Path(args.out)
+    write_json(out.with_suffix(".json"), {"machine": machine, "note": args.note,
+               "summary": summary, "ratios": ratios, "rows": rows})  # fmt: skip
+    write_text(out.with_suffix(".md"), "\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
