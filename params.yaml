@@ -106,7 +106,7 @@ variants:
     # points, so the lines have no sharp bends between them (train.path_sampling in config.py)
     path_sampling: stratified
     # issue 22: sum ||a||^2 of G's lines as a training term (train.lambda_smooth in config.py)
-    lambda_smooth: 1000.0
+    lambda_smooth: 100.0
     lambda_rec: 0.0
     lambda_map: 10.0
     model:
