@@ -133,6 +133,22 @@ def _bezier(s, c, g, t):
     return (1 - u) ** 2 * s + 2 * u * (1 - u) * c + u**2 * g
 
 
+def _tiny_path_targets(ds, points: int = 5) -> dict:
+    """Two random quadratic Bezier targets per training condition of ``ds``, as the
+    ``path_targets`` stage writes them (radians, ``points`` points from t = 0 to 1)."""
+    from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
+
+    ci = np.repeat(np.asarray(ds.condition_index), 2)
+    rng = np.random.default_rng(3)
+    s, c, g = (rng.uniform(JOINT_LOWER, JOINT_UPPER, (len(ci), 1, 6)) for _ in range(3))
+    return {
+        "condition_index": ci,
+        "start": s[:, 0],
+        "goal": g[:, 0],
+        "targets": _bezier(s, c, g, np.linspace(0.0, 1.0, points)),
+    }
+
+
 def test_bezier_controls_recovers_the_control_of_sampled_quadratic_curves():
     rng = np.random.default_rng(1)
     s, c, g = (rng.random((5, 1, 6)) for _ in range(3))
@@ -159,17 +175,7 @@ def test_stratified_targets_draw_one_t_per_stratum_and_the_curve_there():
 
 def test_flow_trains_with_stratified_path_targets(tiny_data, one_thread):
     ds, depth = tiny_data
-    ci = np.repeat(np.asarray(ds.condition_index), 2)
-    rng = np.random.default_rng(3)
-    from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
-
-    s, c, g = (rng.uniform(JOINT_LOWER, JOINT_UPPER, (len(ci), 1, 6)) for _ in range(3))
-    paths = {
-        "condition_index": ci,
-        "start": s[:, 0],
-        "goal": g[:, 0],
-        "targets": _bezier(s, c, g, np.linspace(0.0, 1.0, 5)),
-    }
+    paths = _tiny_path_targets(ds)
     params = TrainParams(
         steps=3,
         batch_size=16,
@@ -219,17 +225,7 @@ def test_smoothness_loss_is_sum_a2_of_the_line_and_zero_on_straight_lines():
 
 def test_flow_trains_with_the_smoothness_term(tiny_data, one_thread):
     ds, depth = tiny_data
-    ci = np.repeat(np.asarray(ds.condition_index), 2)
-    rng = np.random.default_rng(3)
-    from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER
-
-    s, c, g = (rng.uniform(JOINT_LOWER, JOINT_UPPER, (len(ci), 1, 6)) for _ in range(3))
-    paths = {
-        "condition_index": ci,
-        "start": s[:, 0],
-        "goal": g[:, 0],
-        "targets": _bezier(s, c, g, np.linspace(0.0, 1.0, 5)),
-    }
+    paths = _tiny_path_targets(ds)
     params = TrainParams(
         steps=3,
         batch_size=16,
