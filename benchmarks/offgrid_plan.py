@@ -27,7 +27,8 @@ from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
 from latentcgan.motion.planner import Planner
 from latentcgan.motion.solve import PlanningError, solve_query
-from latentcgan.motion.trajectory import TrajectoryError
+from latentcgan.motion.trajectory import TrajectoryError, smoothness
+from latentcgan.planning.repair import joint_length
 from latentcgan.world import conditions as grid_conditions
 from latentcgan.world.regions import REGIONS, sample_region_postures
 from latentcgan.world.scene import Condition, Scene
@@ -52,9 +53,9 @@ def figures(sol) -> dict[str, float]:
     jerk = np.diff(a, axis=0) * t.sample_rate_hz if len(a) > 1 else np.zeros((1, 6))
     return {
         "planning_s": sol.planning_s,
-        "joint_length_rad": float(np.linalg.norm(np.diff(sol.joint_path, axis=0), axis=1).sum()),
+        "joint_length_rad": joint_length(sol.joint_path),
         "duration_s": float(t.duration),
-        "peak_jerk": float(np.abs(jerk).max()),
+        "peak_jerk": smoothness(t)["peak_jerk_rad_s3"],
         "rms_jerk": float(np.sqrt((jerk**2).sum(axis=1).mean())),
     }
 
