@@ -35,6 +35,7 @@ stages:
     do:
       cmd: sh pipeline/python.sh pipeline/train.py ${item}
       deps:
+        - pipeline/python.sh
         - pipeline/train.py
         - src/latentcgan/learning/train.py
         - src/latentcgan/learning/hard_negatives.py
@@ -111,6 +112,7 @@ stages:
     do:
       cmd: sh pipeline/python.sh pipeline/evaluate.py ${item}
       deps:
+        - pipeline/python.sh
         - pipeline/evaluate.py
         - src/latentcgan/experiments/evaluation.py
         - src/latentcgan/recording/episodes.py
@@ -143,6 +145,7 @@ stages:
     do:
       cmd: sh pipeline/python.sh pipeline/curves.py ${item}
       deps:
+        - pipeline/python.sh
         - pipeline/curves.py
         - src/latentcgan/experiments/curves.py
         - src/latentcgan/experiments/evaluation.py
@@ -168,6 +171,7 @@ stages:
     # the same in the scaled joint space (G = E = identity): no model
     cmd: sh pipeline/python.sh pipeline/curves.py joint_space
     deps:
+      - pipeline/python.sh
       - pipeline/curves.py
       - src/latentcgan/experiments/curves.py
       - src/latentcgan/experiments/evaluation.py
@@ -201,6 +205,7 @@ stages:
   optimize:
     cmd: sh pipeline/python.sh pipeline/optimize.py
     deps:
+      - pipeline/python.sh
       - pipeline/optimize.py
       - src/latentcgan/experiments/stage_inputs.py
       - src/latentcgan/hardware.py
@@ -241,6 +246,7 @@ stages:
     # `dvc repro -f timing` (or --no-run-cache) to measure afresh instead of restoring.
     cmd: sh pipeline/python.sh pipeline/timing.py
     deps:
+      - pipeline/python.sh
       - pipeline/timing.py
       - src/latentcgan/experiments/stage_inputs.py
       - src/latentcgan/hardware.py
@@ -289,6 +295,7 @@ stages:
     # export.conditions test conditions, straight latent line and optimised, CAG, TOPP-RA.
     cmd: sh pipeline/python.sh pipeline/export.py
     deps:
+      - pipeline/python.sh
       - pipeline/export.py
       - src/latentcgan/experiments/sample_exports.py
       - src/latentcgan/motion/solve.py

@@ -28,4 +28,25 @@ if [ -z "$py" ]; then
         exit 127
     }
 fi
+# The CPU kernels torch uses are pinned (issue 25, item 7; reports/cpu_determinism.md): ATen's
+# vectorised kernels, MKL (conditional numerical reproducibility) and oneDNN (the depth-image
+# convolutions) otherwise pick their code by what the CPU offers, and a training on an AVX-512 CPU
+# gives other bytes than on an AVX2 one. Pinned at AVX2 (every x86-64 server of this kind has it;
+# no measurable cost in steps/s here), a stage gives the same bytes on either. The stages whose
+# outputs depend on it list this file among their deps. LATENTCGAN_CPU_KERNELS=native leaves the
+# libraries to choose (other bytes than the committed ones on some CPUs).
+case ${LATENTCGAN_CPU_KERNELS:-avx2} in
+    avx2)
+        ATEN_CPU_CAPABILITY=avx2
+        MKL_CBWR=AVX2,STRICT
+        ONEDNN_MAX_CPU_ISA=AVX2
+        export ATEN_CPU_CAPABILITY MKL_CBWR ONEDNN_MAX_CPU_ISA
+        ;;
+    native) ;;
+    *)
+        echo "error: pipeline/python.sh: LATENTCGAN_CPU_KERNELS=$LATENTCGAN_CPU_KERNELS:" \
+            "expected avx2 (the default) or native" >&2
+        exit 2
+        ;;
+esac
 PYTHONPATH=$root/src exec "$py" "$@"
