@@ -226,7 +226,8 @@ plan:
   candidate_seed: 0
   dense_candidates: 4
   shorten: shortcut
-  shorten_budget_s: 0.04
+  # 25 ms (was 40): the shortcut's coarse first pass does more in less (reports/shortening.md)
+  shorten_budget_s: 0.025
   repair: auto
   repair_max_stretches: 2
   repair_max_span: 0.5

@@ -547,7 +547,7 @@ class PlanParams:
     """How the found path is shortened (objective none or ``length`` only; issue 23):
     ``shortcut`` (ours: greedy farthest reach + random shortcuts, densely checked), ``ompl``
     (OMPL's PathSimplifier, what RRT-Connect gets) or ``none`` (the paper: CAG's window only)."""
-    shorten_budget_s: float | None = 0.04
+    shorten_budget_s: float | None = 0.025
     """Wall-clock budget of the shortening per query (s); it stops with what it has. ``null``:
     no clock, only its counted work (greedy pass, 16 shortcuts, 2 corner roundings), so the
     path depends on the inputs alone, not on the machine's load (the export stage's setting:

@@ -102,14 +102,22 @@ class _Checker:
             q[i] = state[i]
         return not self.scene.collides(q)[0]
 
-    def motion_free(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """True when every posture a + (k/n)(b - a), k = 1..n, is free (a itself assumed free)."""
+    def motion_free(self, a: np.ndarray, b: np.ndarray, coarse_only: bool = False) -> bool:
+        """True when every posture a + (k/n)(b - a), k = 1..n, is free (a itself assumed free).
+
+        The coarse postures (every ``_CHUNK``-th and the last) are checked first, so a colliding
+        motion usually exits early; ``coarse_only``: only those (a cheap necessary condition,
+        ~1/16 of the dense check's cost on a free motion; not a verification)."""
         delta = b - a
         n = max(1, int(np.ceil(np.abs(delta).max() / self.resolution)))
         t = np.arange(1, n + 1) / n
         coarse = np.zeros(n, dtype=bool)
         coarse[_CHUNK - 1 :: _CHUNK] = True
+        coarse[-1] = True
         order = np.concatenate([t[coarse], t[~coarse]])
+        if coarse_only:
+            order = t[coarse]
+            n = len(order)
         for c in builtins.range(0, n, _CHUNK):
             postures = a + order[c : c + _CHUNK, None] * delta
             self.checks += len(postures)
@@ -686,13 +694,23 @@ def shortcut_path(
             reached = True  # (1) finished within the budget
             cuts += n - 1 - i > 1
             break
+        # the farthest waypoint reachable by the coarse check (cheap), then that one hop
+        # checked densely; where the dense check disagrees, the dense binary search below it
         lo, hi = i + 1, n - 1  # path[i] -> path[lo] free (a segment of the input path)
         while hi - lo > 1 and time.perf_counter() <= deadline:
             mid = (lo + hi) // 2
-            if checker.motion_free(path[i], path[mid]):
+            if checker.motion_free(path[i], path[mid], coarse_only=True):
                 lo = mid
             else:
                 hi = mid
+        if lo > i + 1 and not checker.motion_free(path[i], path[lo]):
+            lo, hi = i + 1, lo
+            while hi - lo > 1 and time.perf_counter() <= deadline:
+                mid = (lo + hi) // 2
+                if checker.motion_free(path[i], path[mid]):
+                    lo = mid
+                else:
+                    hi = mid
         cuts += lo - i > 1
         keep.append(lo)
         i = lo
