@@ -87,7 +87,12 @@ def main() -> None:
     parser.add_argument("--queries", type=int, default=300, help="queries (x 2 planners)")
     parser.add_argument("--model", default=None, help="default: models/<plan.variant>/model.pt")
     parser.add_argument("--timeout", type=float, default=5.0, help="planner cap per run (s)")
-    parser.add_argument("--iterations", type=int, default=100, help="Adam its. (objectives)")
+    parser.add_argument(
+        "--iterations",
+        type=int,
+        default=100,
+        help="plan.iterations (Adam; only with plan.optimize_form: waypoints)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="reports/stress.md")
     parser.add_argument("--note", default="", help="what else ran on the machine")
@@ -146,6 +151,9 @@ def main() -> None:
                 sol = solve_query(
                     scene, start, goal, planner, obj, model, depth, plan_params, traj_params
                 )
+                # what the caller of solve_query waits for (plan + TOPP-RA with its own
+                # verification); the re-checks below are this benchmark's, not the user's
+                run["solve_s"] = time.perf_counter() - t0
                 traj = sol.trajectory
                 problems = verify(scene, traj, start, goal, traj_params)
                 r = scene.check(traj.position)
@@ -208,7 +216,14 @@ def summarise(runs):
     ok = [r for r in runs if r["outcome"] == "verified"]
     if ok:
         out["min_obstacle_distance_m"] = min(r["min_obstacle_distance_m"] for r in ok)
-        for key in ("seconds", "planning_s", "timing_s", "duration_s", "peak_jerk_rad_s3"):
+        for key in (
+            "seconds",
+            "solve_s",
+            "planning_s",
+            "timing_s",
+            "duration_s",
+            "peak_jerk_rad_s3",
+        ):
             values = [r[key] for r in ok]
             out[f"verified_{key}_median"] = percentile(values, 50)
             out[f"verified_{key}_mean"] = float(np.mean(values))
@@ -225,25 +240,30 @@ def summarise(runs):
     return out
 
 
-def end_to_end_lines(summary: dict) -> list[str]:
-    """Per planner, over its verified runs: end to end (plan + TOPP-RA + verification, what a
-    caller of ``solve_query`` waits for), planning and timing alone, the trajectory's duration
-    and peak jerk (medians, means in brackets), and latent / rrtconnect."""
+def end_to_end_lines(
+    summary: dict,
+    a_name: str = "latent",
+    b_name: str = "rrtconnect",
+    title: str = "End to end per planner (verified runs; median, mean in brackets)",
+) -> list[str]:
+    """Per planner, over its verified runs: end to end (``solve_query``: plan + TOPP-RA with
+    its verification, what its caller waits for), planning and timing alone, the trajectory's
+    duration and peak jerk (medians, means in brackets), and ``a_name`` / ``b_name``."""
     keys = (
-        ("seconds", "end to end (s)"),
+        ("solve_s", "end to end: plan + timing (s)"),
         ("planning_s", "planning (s)"),
         ("timing_s", "TOPP-RA + checks (s)"),
         ("duration_s", "trajectory duration (s)"),
         ("peak_jerk_rad_s3", "peak jerk (rad/s^3)"),
     )
-    a, b = summary.get("latent", {}), summary.get("rrtconnect", {})
-    if "verified_seconds_median" not in a or "verified_seconds_median" not in b:
+    a, b = summary.get(a_name, {}), summary.get(b_name, {})
+    if "verified_solve_s_median" not in a or "verified_solve_s_median" not in b:
         return []
     lines = [
         "",
-        "## End to end per planner (verified runs; median, mean in brackets)",
+        f"## {title}",
         "",
-        "| | latent | rrtconnect | latent / rrtconnect (median) |",
+        f"| | {a_name} | {b_name} | {a_name} / {b_name} (median) |",
         "|---|---:|---:|---:|",
     ]
     for key, label in keys:
@@ -262,6 +282,11 @@ def write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_par
         groups[planner] = [r for r in runs if r["planner"] == planner]
     for kind in KINDS:
         groups[f"conditions: {kind}"] = [r for r in runs if r["condition_kind"] == kind]
+    # the queries the latent planner answered with objective none, and RRT-Connect on the same
+    none = {r["query"] for r in runs if r["planner"] == "latent" and r["objective"] == "none"}
+    groups["latent, objective none"] = [r for r in groups["latent"] if r["query"] in none]
+    groups["rrtconnect, same queries"] = [r for r in groups["rrtconnect"] if r["query"] in none]
+    groups["latent, an objective"] = [r for r in groups["latent"] if r["query"] not in none]
     summary = {name: summarise(rs) for name, rs in groups.items()}
     doc = {
         "about": "benchmarks/stress.py: random queries x both planners (see its docstring)",
@@ -292,8 +317,10 @@ def write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_par
         f"`benchmarks/stress.py --queries {args.queries} --seed {args.seed} --timeout "
         f"{args.timeout:g}`: {args.queries_done} random queries{budget}, each answered by "
         "both planners "
-        f"(`latent` with `{args.model}`, a quarter with a random objective at "
-        f"{args.iterations} Adam iterations; `rrtconnect`), planner cap {args.timeout:g} s, "
+        f"(`latent` with `{args.model}`, a quarter with a random objective, optimised as "
+        f"`plan.optimize_form: {plan_params.optimize_form}` within "
+        f"`plan.optimize_budget_s: {plan_params.optimize_budget_s}`; `rrtconnect`), "
+        f"planner cap {args.timeout:g} s, "
         f"clearance margin {traj_params.clearance * 1e3:g} mm. Conditions: 40 % grid, 40 % "
         "off-grid inside the grid's span, 20 % anywhere in the accepted bounds; start and goal "
         "uniform in the joint ranges, free, keeping the margin. "
@@ -309,7 +336,19 @@ def write_report(args, runs, total_s, rss_first, rss_peak, traj_params, plan_par
             for k in ("seconds_median", "seconds_p95", "seconds_max")
         ]
         lines.append(f"| {name} | " + " | ".join(cells + times) + " |")
+    lines += [
+        "",
+        "Times in the table above: each run with this benchmark's own re-verification of the "
+        "trajectory (samples, limits, clearance) after `solve_query`; the end-to-end tables "
+        "below time `solve_query` alone.",
+    ]
     lines += end_to_end_lines(summary)
+    lines += end_to_end_lines(
+        summary,
+        "latent, objective none",
+        "rrtconnect, same queries",
+        "End to end on the queries the latent planner answered with objective none",
+    )
     s = summary["all"]
     lines += [
         "",
