@@ -62,8 +62,11 @@ stages:
         - models/${item}/model.pt:
             cache: false
             persist: true
-        # persist: an interrupted run resumes (checkpoints/) and its DVCLive curves continue
+        # persist: an interrupted run resumes (checkpoints/) and its DVCLive curves continue;
+        # committed to git (cache: false, ~0.3 MB each) like the weights, so that a fresh
+        # clone's `make repro` finds the trainings up to date instead of retraining all four
         - logs/train/${item}:
+            cache: false
             persist: true
       metrics:
         # persist too: the shipped model's figures stay beside it when a run fails
