@@ -31,9 +31,20 @@ stages:
       - metrics/timings/collect.json:
           cache: false
   train:
-    foreach: [full, no_map, no_col, flow_pathdistill]
+    # One stage per variant (the key). The paper's three read neither the path-distillation
+    # targets nor the extension variants' params (their weights do not depend on them:
+    # tests/learning/test_hard_negatives.py), so each variant lists only its own: an experiment
+    # on flow_pathdistill's params or targets leaves train@full/no_map/no_col up to date.
+    # (`targets` and `variant_params` of the paper's three repeat a dep / params key they have.)
+    foreach:
+      full: {targets: data/dataset, variant_params: train}
+      no_map: {targets: data/dataset, variant_params: train}
+      no_col: {targets: data/dataset, variant_params: train}
+      flow_pathdistill:
+        targets: data/path_targets.npz
+        variant_params: variants.flow_pathdistill
     do:
-      cmd: sh pipeline/python.sh pipeline/train.py ${item}
+      cmd: sh pipeline/python.sh pipeline/train.py ${key}
       deps:
         - pipeline/python.sh
         - pipeline/train.py
@@ -50,30 +61,30 @@ stages:
         - src/latentcgan/world/dataset.py
         - data/dataset
         - data/conditions.npz
-        - data/path_targets.npz
+        - ${item.targets}
       params:
         - model
         - train
-        - variants
+        - ${item.variant_params}
       outs:
         # committed to git (cache: false, < 1 MB each), so a fresh clone can plan at once;
         # persist: DVC does not delete the shipped weights before the run, so a failing
         # training leaves them in place (train writes model.pt atomically when it is done)
-        - models/${item}/model.pt:
+        - models/${key}/model.pt:
             cache: false
             persist: true
         # persist: an interrupted run resumes (checkpoints/) and its DVCLive curves continue;
         # committed to git (cache: false, ~0.3 MB each) like the weights, so that a fresh
         # clone's `make repro` finds the trainings up to date instead of retraining all four
-        - logs/train/${item}:
+        - logs/train/${key}:
             cache: false
             persist: true
       metrics:
         # persist too: the shipped model's figures stay beside it when a run fails
-        - metrics/train/${item}.json:
+        - metrics/train/${key}.json:
             cache: false
             persist: true
-        - metrics/timings/train/${item}.json:
+        - metrics/timings/train/${key}.json:
             cache: false
             persist: true
   queries:

@@ -41,12 +41,12 @@ def _tiny_repo(root: Path, persist: bool = True) -> Path:
     shutil.copy(REPO / "pipeline/python.sh", root / "pipeline/python.sh")
     (root / "pipeline/train.py").write_text(FAKE_TRAIN)
     (root / "dep.txt").write_text("1\n")
+    item = train["foreach"]["full"]  # full's own deps and params keys (dvc.yaml's mapping)
     (root / "dvc.yaml").write_text(
-        yaml.safe_dump({"stages": {"train": {"foreach": ["full"], "do": stage}}})
+        yaml.safe_dump({"stages": {"train": {"foreach": {"full": item}, "do": stage}}})
     )
-    (root / "params.yaml").write_text(
-        yaml.safe_dump({k: {"x": 1} for k in stage.get("params", [])})
-    )
+    keys = [k.replace("${item.variant_params}", item["variant_params"]) for k in stage["params"]]
+    (root / "params.yaml").write_text(yaml.safe_dump({k: {"x": 1} for k in keys}))
     # the project's venv: a python under .venv/bin of the repository (here the base
     # interpreter behind this venv; the stand-in needs only the standard library)
     (root / ".venv/bin").mkdir(parents=True)

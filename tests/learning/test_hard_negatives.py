@@ -190,9 +190,9 @@ def test_extension_variants_are_full_plus_their_overrides(tmp_path):
 def test_the_paper_variants_read_neither_path_targets_nor_the_extension_variants(
     tiny_data, tmp_path
 ):
-    """train@full/no_map/no_col list data/path_targets.npz and params `variants` as deps (one
-    foreach stage for every variant); their weights do not depend on either, so a change of the
-    targets or of an extension variant may be recorded for them with `dvc commit`."""
+    """The weights of full/no_map/no_col depend neither on the path-distillation targets nor on
+    the extension variants' params, which is why their train stages do not list
+    data/path_targets.npz nor params `variants.*` as deps (dvc.yaml's per-variant foreach)."""
     ds, depth = tiny_data
     arrays, _ = _tiny_targets()
     ext = {"x": {"lambda_path": 1.0, "steps": 3, "model": {"kind": "flow"}}}

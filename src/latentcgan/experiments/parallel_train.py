@@ -30,11 +30,14 @@ from latentcgan.errors import InputError
 
 
 def train_variants(dvc_yaml: str | Path = "dvc.yaml") -> list[str]:
-    """The ``foreach`` items of the ``train`` stage in ``dvc.yaml``."""
+    """The ``foreach`` items of the ``train`` stage in ``dvc.yaml`` (a list of variants, or a
+    mapping variant -> its per-variant deps and params: its keys)."""
     stages = (yaml.safe_load(Path(dvc_yaml).read_text()) or {}).get("stages") or {}
     items = (stages.get("train") or {}).get("foreach")
-    if not isinstance(items, list) or not items:
-        raise InputError(f"{dvc_yaml}: expected a `train` stage with a foreach list of variants")
+    if not isinstance(items, (list, dict)) or not items:
+        raise InputError(
+            f"{dvc_yaml}: expected a `train` stage with a foreach list or mapping of variants"
+        )
     return [str(v) for v in items]
 
 
