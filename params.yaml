@@ -238,6 +238,9 @@ plan:
   optimize_iterations: 20
   optimize_budget_s: 0.2
   optimize_collision_weight: 0.0
+  # objective jerk (issue 22): joint-space smoothing weight, jerk-limiting box filters (s)
+  jerk_smoothing: 100.0
+  jerk_filter_s: [0.1, 0.05]
 # Sample trajectories (config.ExportParams): exports/*.mcap and logs/rerun/export/*.rrd.
 export:
   conditions: 3

@@ -11,11 +11,19 @@ objective ``none``; and ``latent`` with objective ``jerk``. Per answer: planning
 length, trajectory duration after TOPP-RA, peak jerk and RMS jerk of the 500 Hz samples. Ratios
 are of medians (and means for planning time) on the same queries, in one process. Writes
 ``reports/offgrid_plan.md`` and ``.json``.
+
+``--ablations`` (issue 22) adds rows of objective jerk with parts of it switched off
+(:data:`ABLATIONS`: the shortening, the joint-space smoothing, the jerk-limited timing) and
+``latent/none+filtered`` (the objective-none path timed by the jerk-limited timing: how much of
+the gain is the timing's alone), and per row the paired ratios to ``latent/none``: RMS jerk,
+duration, joint length, added planning time, and the RMS jerk ratio a uniform slow-down to the
+same duration would give (duration ratio ** -3).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -27,13 +35,24 @@ from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
 from latentcgan.motion.planner import Planner
 from latentcgan.motion.solve import PlanningError, solve_query
-from latentcgan.motion.trajectory import TrajectoryError, smoothness
+from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
 from latentcgan.planning.repair import joint_length
 from latentcgan.world import conditions as grid_conditions
 from latentcgan.world.regions import REGIONS, sample_region_postures
 from latentcgan.world.scene import Condition, Scene
 
 RUNS = (("rrtconnect", "none"), ("latent", "none"), ("latent", "jerk"))
+#: ``--ablations``: objective jerk with parts of it off (``plan`` overrides), beside the product
+ABLATIONS = {
+    "jerk:unshortened,time-optimal": {
+        "shorten": "none",
+        "jerk_smoothing": 0.0,
+        "jerk_filter_s": (),
+    },
+    "jerk:shortened,time-optimal": {"jerk_smoothing": 0.0, "jerk_filter_s": ()},
+    "jerk:shortened+smoothed,time-optimal": {"jerk_filter_s": ()},
+    "jerk:shortened,filtered": {"jerk_smoothing": 0.0},
+}
 
 
 def off_grid_conditions(rng, n: int) -> list[Condition]:
@@ -47,8 +66,8 @@ def off_grid_conditions(rng, n: int) -> list[Condition]:
     return out
 
 
-def figures(sol) -> dict[str, float]:
-    t = sol.trajectory
+def figures(sol, t=None) -> dict[str, float]:
+    t = sol.trajectory if t is None else t
     a = np.asarray(t.acceleration)
     jerk = np.diff(a, axis=0) * t.sample_rate_hz if len(a) > 1 else np.zeros((1, 6))
     return {
@@ -67,6 +86,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--note", default="", help="what else ran on the machine")
     ap.add_argument("--out", default="reports/offgrid_plan")
+    ap.add_argument("--ablations", action="store_true", help="objective jerk's parts off, rows")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     plan, traj = planning_params(find_checkout())
@@ -75,6 +95,11 @@ def main(argv=None) -> int:
     scene = Scene()
     margin_scene = scene.with_clearance(traj.clearance)
     pairs = [(a, b) for i, a in enumerate(REGIONS) for b in REGIONS[i + 1 :]]
+    runs = [(f"{n}/{o}", n, o, plan) for n, o in RUNS]
+    if args.ablations:
+        runs += [(f"latent/{k}", "latent", "jerk", dataclasses.replace(plan, **v))
+                 for k, v in ABLATIONS.items()]  # fmt: skip
+    keys = [k for k, *_ in runs] + (["latent/none+filtered"] if args.ablations else [])
     rows = []
     for condition in off_grid_conditions(rng, args.conditions):
         scene.set_condition(condition)
@@ -90,27 +115,31 @@ def main(argv=None) -> int:
                 solve_query(scene, *ends, "latent", "jerk", model, params=plan,
                             trajectory_params=traj, latent_planner=planner)  # fmt: skip
             row = {"condition": condition.as_array().tolist(), "pair": f"{a}-{b}"}
-            for name, objective in RUNS:
-                key = f"{name}/{objective}"
+            for key, name, objective, p in runs:
+                planner.params = p  # the latent planner plans with its own params
                 try:
-                    sol = solve_query(scene, *ends, name, objective, model, params=plan,
+                    sol = solve_query(scene, *ends, name, objective, model, params=p,
                                       trajectory_params=traj, latent_planner=planner)  # fmt: skip
                     row[key] = figures(sol)
+                    if key == "latent/none" and args.ablations:
+                        timed = time_parameterise(margin_scene, sol.joint_path, traj,
+                                                  plan.jerk_filter_s)  # fmt: skip
+                        row["latent/none+filtered"] = figures(sol, timed)
                 except (PlanningError, TrajectoryError) as exc:
                     row[key] = {"failed": str(exc)}
+            planner.params = plan
             rows.append(row)
             print(len(rows), row["pair"], {k: v.get("planning_s") for k, v in row.items()
                                             if isinstance(v, dict)})  # fmt: skip
     summary = {}
-    for name, objective in RUNS:
-        key = f"{name}/{objective}"
-        ok = [r[key] for r in rows if "failed" not in r[key]]
+    for key in keys:
+        ok = [r[key] for r in rows if key in r and "failed" not in r[key]]
         summary[key] = {"solved": len(ok), "queries": len(rows)}
         for f in ("planning_s", "joint_length_rad", "duration_s", "peak_jerk", "rms_jerk"):
             vals = np.array([r[f] for r in ok])
             summary[key][f"{f}_median"] = float(np.median(vals)) if len(vals) else None
             summary[key][f"{f}_mean"] = float(np.mean(vals)) if len(vals) else None
-    both = [r for r in rows if all("failed" not in r[f"{n}/{o}"] for n, o in RUNS)]
+    both = [r for r in rows if all(k in r and "failed" not in r[k] for k in keys)]
 
     def paired(f, num, den, stat=np.median):
         x = np.array([r[num][f] for r in both])
@@ -141,6 +170,23 @@ def main(argv=None) -> int:
             else None,  # fmt: skip
         },
     }
+
+    def versus_none(key):
+        def per(f):
+            return np.array([r[key][f] / r["latent/none"][f] for r in both])
+
+        dur = per("duration_s")
+        return {
+            "rms_jerk_ratio_median": float(np.median(per("rms_jerk"))),
+            "duration_ratio_median": float(np.median(dur)),
+            "uniform_slowdown_rms_ratio_median": float(np.median(dur**-3.0)),
+            "joint_length_ratio_median": float(np.median(per("joint_length_rad"))),
+            "added_planning_ms_median": float(1e3 * np.median(
+                [r[key]["planning_s"] - r["latent/none"]["planning_s"] for r in both])),
+        }  # fmt: skip
+
+    if args.ablations and both:
+        ratios["vs_latent_none"] = {k: versus_none(k) for k in keys if k.startswith("latent/")}
     machine = machine_description(1)
     lines = [
         "# `latentcgan plan` at conditions off the grid (issues 22, 23)",
@@ -169,10 +215,29 @@ def main(argv=None) -> int:
         )
     lines += ["", f"Ratios on the {len(both)} queries every run solved:", ""]
     for group, vals in ratios.items():
+        if group == "vs_latent_none":
+            continue
         lines.append(
             f"- {group}: " + ", ".join(
                 f"{k} {'–' if v is None else format(v, '.3g')}" for k, v in vals.items())
         )  # fmt: skip
+    if "vs_latent_none" in ratios:
+        lines += [
+            "",
+            f"Paired against latent/none on the same {len(both)} queries (medians of per-query "
+            "ratios; uniform slow-down: the RMS jerk ratio that slowing latent/none down to the "
+            "same duration would give, duration ratio ** -3):",
+            "",
+            "| row | RMS jerk ratio | duration ratio | uniform slow-down RMS ratio "
+            "| joint length ratio | added planning ms |",
+            "|---|---|---|---|---|---|",
+        ]
+        for key, v in ratios["vs_latent_none"].items():
+            lines.append(
+                f"| {key} | {v['rms_jerk_ratio_median']:.3f} | {v['duration_ratio_median']:.3f} "
+                f"| {v['uniform_slowdown_rms_ratio_median']:.3f} "
+                f"| {v['joint_length_ratio_median']:.3f} | {v['added_planning_ms_median']:.0f} |"
+            )
     out = Path(args.out)
     write_json(out.with_suffix(".json"), {"machine": machine, "note": args.note,
                "summary": summary, "ratios": ratios, "rows": rows})  # fmt: skip

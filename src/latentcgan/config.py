@@ -589,7 +589,25 @@ class PlanParams:
     (``benchmarks/optimizer_forms.py``), but within the 0.2 s budget it freed none of the 8
     fewest-colliding candidates of 10 off-grid queries (issue 22)."""
 
+    jerk_smoothing: float = 100.0
+    """Objective ``jerk``: weight of Σ‖Δ³q‖² against Σ‖q - q0‖² in the joint-space smoothing of
+    the shortened path (``planning.smoothing.smooth_jerk``, knots 0.05 rad; then weight / 10,
+    / 100 where it collides); 0: off. Issue 22: 10-20 % lower executed RMS jerk."""
+    jerk_filter_s: tuple[float, ...] = (0.1, 0.05)
+    """Objective ``jerk``: widths (s) of the box filters TOPP-RA's time scaling s(t) passes
+    through (``trajectory.time_parameterise(jerk_filter_s=...)``), a jerk-limited timing of the
+    same curve; the motion lasts up to their sum longer than the time-optimal one. (): the
+    time-optimal timing. Issue 22: RMS jerk x 0.4 at a duration ~x 1.0 (fewer limit
+    re-timings)."""
+
     def validate(self) -> None:
+        if not self.jerk_smoothing >= 0:
+            raise InputError(f"params key plan.jerk_smoothing={self.jerk_smoothing}: expected >= 0")
+        if any(not 0 < w <= 1.0 for w in self.jerk_filter_s):
+            raise InputError(
+                f"params key plan.jerk_filter_s={list(self.jerk_filter_s)}: expected widths in "
+                "(0, 1] s"
+            )
         if self.optimize_form not in ("basis", "basis+waypoints", "waypoints"):
             raise InputError(
                 f"params key plan.optimize_form={self.optimize_form!r}: expected basis, "

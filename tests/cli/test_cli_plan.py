@@ -115,8 +115,11 @@ def test_plan_objective_prints_the_criterion_before_and_after(tmp_path, capsys, 
     args = ["plan", "--condition", CONDITION, "--start", START, "--goal", GOAL, "--objective"]
     args += ["jerk", "--model", str(identity_model), "--out", str(tmp_path / "j.mcap")]
     assert main(args) == 0
-    found = re.search(r"^jerk: +(\S+) -> (\S+) ", capsys.readouterr().out, re.M)
+    printed = capsys.readouterr().out
+    found = re.search(r"^jerk: +(\S+) -> (\S+) ", printed, re.M)
     assert found and float(found[2]) <= float(found[1])
+    # objective jerk is timed jerk-limited (issue 22), and the stages say so
+    assert "TOPP-RA, jerk-limited (box filters 0.1 + 0.05 s" in printed
 
 
 # case -> (arguments replacing the good ones, a word the one-line error must contain)

@@ -89,3 +89,20 @@ def test_a_colliding_candidate_gets_the_collision_term_then_the_repair(flow, sce
         assert not result.free_without_cag
         assert result.solved and scene.path_is_free(result.path, max_step=0.01)
         assert ("discriminator" in planner._gates) == (weight > 0)
+
+
+def test_objective_jerk_shortens_and_smooths_the_path(flow, scene):
+    from latentcgan.planning.repair import joint_length
+    from latentcgan.planning.smoothing import third_difference_cost
+
+    planner = planner_for(flow, scene, optimize_budget_s=5.0)
+    result = planner.plan(START, GOAL, objective="jerk")
+    kept = planner_for(flow, scene, optimize_budget_s=5.0, shorten="none", jerk_smoothing=0.0)
+    raw = kept.plan(START, GOAL, objective="jerk")  # the optimised path as it was (issue 22)
+    assert result.solved and scene.path_is_free(result.path, max_step=0.01)
+    assert result.seconds["shorten"] > 0 and result.seconds["smooth"] > 0
+    assert raw.seconds["smooth"] == 0.0
+    assert joint_length(result.path) < joint_length(raw.path)
+    assert np.array_equal(result.path[[0, -1]], np.stack([START, GOAL]))
+    dense = np.diff(result.path, axis=0)  # smoothed knots: 0.05 rad apart at most
+    assert np.abs(dense).max() <= 0.05 + 1e-9 and third_difference_cost(result.path) < 1e-3

@@ -49,11 +49,11 @@ def test_a_timed_curve_that_collides_is_repaired_by_cag_and_retimed(monkeypatch)
     start, goal = sample_region_postures(scene, ["bottom", "right"], np.random.default_rng(3))
     calls = []
 
-    def flaky(scene_, path, params):
+    def flaky(scene_, path, params, **options):
         calls.append(path)
         if len(calls) == 1:  # pretend the first curve grazed the shelf
             raise TrajectoryError("collision near t = 0.1 s", samples=np.array(path))
-        return time_parameterise(scene_, path, params)
+        return time_parameterise(scene_, path, params, **options)
 
     monkeypatch.setattr(solve, "time_parameterise", flaky)
     sol = solve.solve_query(scene, start, goal, "rrtconnect", params=PlanParams(timeout_s=20.0))

@@ -109,3 +109,19 @@ def test_duplicates_are_dropped_and_segments_densified():
 def test_start_equal_goal_is_a_single_sample(scene):
     t = time_parameterise(scene, np.stack([START, START]), PARAMS)
     assert len(t.time) == 1 and np.array_equal(t.position[0], START)
+
+
+def test_the_jerk_limited_timing_holds_the_limits_and_lowers_the_jerk(scene, rrt_path, traj):
+    from latentcgan.motion.trajectory import smoothness
+
+    widths = (0.1, 0.05)
+    slow = time_parameterise(scene, rrt_path, PARAMS, jerk_filter_s=widths)
+    assert verify(scene, slow, START, GOAL, PARAMS) == []  # limits, ends, clearance: samples
+    assert slow.parametrizer == "filtered" and slow.jerk_filter_s == widths
+    # velocities and accelerations are the positions' derivatives (not only within limits)
+    rate = slow.sample_rate_hz
+    assert np.abs(np.gradient(slow.position, axis=0) * rate - slow.velocity)[1:-1].max() < 0.01
+    assert np.abs(np.gradient(slow.velocity, axis=0) * rate - slow.acceleration)[2:-2].max() < 0.2
+    # the jerk's peak falls to a fraction, the motion lasts about as long as the optimal one
+    assert smoothness(slow)["peak_jerk_rad_s3"] < 0.5 * smoothness(traj)["peak_jerk_rad_s3"]
+    assert slow.duration < 1.2 * traj.duration + sum(widths)

@@ -17,8 +17,11 @@ line's T codes, then the check). The repair runs only when no candidate is free,
 with the fewest colliding waypoints seen, under ``plan.repair`` (``auto``: CAG within
 ``repair_budget_s`` and ``repair_max_stretches``, else a direct start -> goal RRT-Connect).
 With an objective, the optimiser runs from the chosen candidate, then the repair. Objective
-None or ``length``: the final path is shortened (``plan.shorten``, within
-``shorten_budget_s``). Start and goal within one dense step: the straight joint segment.
+None, ``length`` or ``jerk``: the final path is shortened (``plan.shorten``, within
+``shorten_budget_s``); ``jerk`` then smooths the shortened path in joint space
+(``smoothing.smooth_jerk``, weight ``plan.jerk_smoothing``, densely verified): unshortened, the
+jerk-optimised path was ~1.2 x longer and its executed RMS jerk 1.3 x that of objective None
+(issue 22). Start and goal within one dense step: the straight joint segment.
 
 The condition features of E and G (conv branch + FC_obs gates) are computed once in
 :meth:`Planner.set_condition` and kept, with the scene, for every query at that condition;
@@ -52,7 +55,12 @@ from latentcgan.planning.repair import (
     segment_collisions,
     shorten_path,
 )
+from latentcgan.planning.smoothing import smooth_jerk
 from latentcgan.world.scene import Condition, Scene, scale_joints, unscale_joints
+
+#: Objectives whose final path is shortened (``plan.shorten``): the smoothness objectives
+#: velocity, acceleration and mix keep the optimised path as it is (not measured yet).
+SHORTENED = (None, "length", "jerk")
 
 
 @dataclass(frozen=True)
@@ -106,7 +114,8 @@ class PlanResult:
     """``free``, ``repaired``, CAG's fallback or its reason for failing."""
     checks: int
     seconds: dict[str, float] = field(default_factory=dict)
-    """Wall times (s): ``encoder``, ``generator``, ``check``, ``optimize``, ``cag``, ``total``."""
+    """Wall times (s): ``encoder``, ``generator``, ``check``, ``optimize``, ``cag``, ``shorten``,
+    ``smooth``, ``total``."""
     cost: float | None = None
     """The optimised path's objective cost (None without an objective)."""
     cost_before: float | None = None
@@ -359,7 +368,8 @@ class Planner:
 
         ``objective``: None (the straight line / the shortest free candidate), a name of
         ``latent.OBJECTIVES`` or a user cost (``path_optimizer.optimize_paths`` with the params'
-        ``optimize_*`` keys; ``result.cost_before`` / ``result.cost``). ``seed`` and
+        ``optimize_*`` keys; ``result.cost_before`` / ``result.cost``); ``jerk`` also shortens
+        and smooths the result (module doc). ``seed`` and
         ``timeout_s`` override the params' CAG seed and cap.
         """
         from latentcgan.world.scene import validate_postures
@@ -426,7 +436,7 @@ class Planner:
             if seams_free:  # what cag_repair returns for a free path, without its dense check
                 path = _join_ends(start, generated, goal)
                 status, repaired, stretches = "free", False, 0
-        shorten = p.shorten if objective is None or objective == "length" else "none"
+        shorten = p.shorten if objective in SHORTENED else "none"
         if path is None:
             cag = cag_repair(
                 self.scene,
@@ -448,6 +458,11 @@ class Planner:
             )
             path, checks = short.path, checks + short.checks
         seconds["shorten"] = time.perf_counter() - t3
+        seconds["smooth"] = 0.0  # exactly 0 when not run (solve_query names the stage)
+        if path is not None and objective == "jerk" and p.jerk_smoothing > 0:
+            smooth = smooth_jerk(self.scene, path, p.jerk_smoothing, max_step=self.dense_max_step)
+            path, checks = smooth.path, checks + smooth.checks
+            seconds["smooth"] = smooth.seconds
         seconds["total"] = time.perf_counter() - t0
         return PlanResult(
             path=path,
@@ -509,7 +524,7 @@ class Planner:
             status=status,
             checks=len(ends),
             seconds={k: 0.0 for k in ("encoder", "generator", "check", "optimize", "cag")}
-            | {"shorten": 0.0, "total": total},
+            | {"shorten": 0.0, "smooth": 0.0, "total": total},
         )
 
 

@@ -228,6 +228,8 @@ def solve_query(
             stages[-1] = "CAG (" + plan.status + ")"
         if plan.seconds.get("shorten", 0.0) > 0:
             stages.append(f"shortened ({params.shorten}, {_budget(params.shorten_budget_s)})")
+        if plan.seconds.get("smooth", 0.0) > 0:
+            stages.append(f"jerk-smoothed (joint space, weight {params.jerk_smoothing:g})")
         path, planning_s = plan.path, plan.planning_s
         cag_repaired, stretches = plan.repaired, plan.stretches
         if k == 0:  # nothing was generated, nothing repaired
@@ -238,10 +240,12 @@ def solve_query(
             extra["objective_cost_before"] = f"{plan.cost_before:.6g}"
     import toppra  # noqa: F401 - imported before the clock starts (~1 s on first use)
 
+    # objective jerk: the jerk-limited timing (box filters on TOPP-RA's s(t), issue 22)
+    filters = tuple(params.jerk_filter_s) if objective == "jerk" and planner == "latent" else ()
     t0 = time.perf_counter()
     for attempt in range(1 + params.retime_repairs):
         try:
-            traj = time_parameterise(scene, path, trajectory_params)
+            traj = time_parameterise(scene, path, trajectory_params, jerk_filter_s=filters)
             break
         except TrajectoryError as exc:
             if exc.samples is None or attempt == params.retime_repairs:
@@ -264,7 +268,13 @@ def solve_query(
             stages.append("CAG on the timed curve")
             extra["retime_repairs"] = str(attempt + 1)
     timing_s = time.perf_counter() - t0
-    stages.append("TOPP-RA (verified samples)")
+    stages.append(
+        "TOPP-RA, jerk-limited (box filters "
+        + " + ".join(f"{w:g}" for w in filters)
+        + " s on s(t); verified samples)"
+        if filters
+        else "TOPP-RA (verified samples)"
+    )
     checked = base_scene.check(traj.position)
     clearance = float(np.min(checked.clearance))
     return Solution(

@@ -76,7 +76,8 @@ class Trajectory:
     refinements: int  # re-timings/densifications needed before the samples passed
     curve: str = "spline"  # "spline" (cubic, C2) or "pchip" (shape-preserving, C1)
     clearance_margin: float = 0.0  # m to shelf, floor and pedestal that every sample keeps
-    parametrizer: str = "spline"  # key of PARAMETRIZERS
+    parametrizer: str = "spline"  # key of PARAMETRIZERS, or "filtered" (jerk_filter_s)
+    jerk_filter_s: tuple[float, ...] = ()  # box filter widths of a jerk-limited timing (s)
 
     @property
     def duration(self) -> float:
@@ -280,6 +281,77 @@ def _toppra(
     return t, q, qd, qdd
 
 
+def _filtered(
+    knots: np.ndarray,
+    vlim: np.ndarray,
+    alim: np.ndarray,
+    rate: float,
+    curve: str,
+    widths: tuple[float, ...],
+    cache: dict | None = None,
+    oversample: int = 8,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """A jerk-limited timing of the ``curve`` through ``knots``: TOPP-RA's time-optimal path
+    velocities on its grid, s(t) between grid points at constant path acceleration, then s(t)
+    through causal box filters of the ``widths`` (s) in turn, sampled on the 1/rate grid.
+
+    Each box turns the path acceleration's jumps into ramps as long as its width (the FIR jerk
+    limiter of CNC interpolators); s(t), its velocity and acceleration are filtered alike, and
+    q, q', q'' are those of the curve itself at the filtered s, so the samples never leave the
+    curve. The motion starts and ends at rest and lasts up to ``sum(widths)`` longer than the
+    time-optimal one. Averaging may exceed a limit where the optimal profile dips briefly: the
+    caller's sample check tightens the limits then, as for TOPP-RA's own timing.
+    """
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    key = (curve, knots.shape, knots.tobytes())
+    if cache is not None and cache.get("key") == key:
+        path, gridpoints = cache["path"], cache["gridpoints"]
+    else:
+        path, gridpoints = _curve_and_grid(knots, curve)
+        if cache is not None:
+            cache.update(key=key, path=path, gridpoints=gridpoints)
+    cons = [
+        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
+        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
+    ]
+    instance = algo.TOPPRA(cons, path, gridpoints=gridpoints)
+    instance.compute_parameterization(0.0, 0.0)
+    data = instance.problem_data
+    if data.sd_vec is None or data.return_code.name != "Ok":
+        return None
+    s = np.asarray(data.gridpoints, dtype=float)
+    sd = np.maximum(np.asarray(data.sd_vec, dtype=float), 0.0)  # path velocity per grid point
+    ds = np.diff(s)
+    dt = 2.0 * ds / np.maximum(sd[:-1] + sd[1:], 1e-12)
+    t_grid = np.concatenate([[0.0], np.cumsum(dt)])
+    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)  # constant on each grid interval
+    h = 1.0 / (rate * oversample)
+    steps = int(np.ceil((t_grid[-1] + sum(widths)) * rate - 1e-9))
+    t = np.arange(steps * oversample + 1) * h
+    i = np.clip(np.searchsorted(t_grid, t, side="right") - 1, 0, len(ds) - 1)
+    tau = np.clip(t - t_grid[i], 0.0, dt[i])
+    done = t >= t_grid[-1]
+    pos = np.where(done, s[-1], s[i] + sd[i] * tau + 0.5 * sdd[i] * tau**2)
+    vel = np.where(done, 0.0, sd[i] + sdd[i] * tau)
+    acc = np.where(done, 0.0, sdd[i])
+    for width in widths:  # causal: the output at t averages the input over [t - width, t]
+        k = max(1, int(round(width / h)))
+        box = np.full(k, 1.0 / k)
+        rest = np.zeros(k - 1)  # before t = 0 the arm stands at s[0]
+        pos = np.convolve(np.r_[rest + s[0], pos], box, "valid")
+        vel = np.convolve(np.r_[rest, vel], box, "valid")
+        acc = np.convolve(np.r_[rest, acc], box, "valid")
+    pos = np.clip(pos[::oversample], s[0], s[-1])
+    vel, acc = vel[::oversample, None], acc[::oversample, None]
+    d1 = path(pos, 1)
+    q = path(pos, 0)
+    qd = d1 * vel
+    qdd = path(pos, 2) * vel**2 + d1 * acc
+    return np.arange(len(pos)) / rate, q, qd, qdd
+
+
 def verify(
     scene: Scene,
     traj: Trajectory,
@@ -344,12 +416,19 @@ def _smoothed_knots(scene: Scene, path: np.ndarray, knot_step: float, params) ->
     return knots
 
 
-def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) -> Trajectory:
+def time_parameterise(
+    scene: Scene,
+    path: np.ndarray,
+    params: TrajectoryParams,
+    jerk_filter_s: tuple[float, ...] = (),
+) -> Trajectory:
     """TOPP-RA timing of a joint path (T, 6) radians, verified on its 500 Hz samples.
 
     The path must be collision-free as a polyline, keeping ``params.clearance`` (checked
-    densely first). Raises
-    :class:`TrajectoryError` when no timing passes :func:`verify` within ``max_refinements``.
+    densely first). ``jerk_filter_s``: the jerk-limited timing (:func:`_filtered`, box filters
+    of these widths on TOPP-RA's s(t); objective ``jerk``) instead of ``params.parametrizer``'s.
+    Raises :class:`TrajectoryError` when no timing passes :func:`verify` within
+    ``max_refinements``.
     """
     path = deduplicate(validate_postures(path, "path"))
     scene = scene.with_clearance(params.clearance)
@@ -373,7 +452,11 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
     cache: dict = {}
     problems: list[str] = []
     for attempt in range(params.max_refinements + 1):
-        timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve, parametrizer, cache)
+        if jerk_filter_s:
+            timed = _filtered(knots, vlim * scale_v, alim * scale_a, rate, curve,
+                              tuple(jerk_filter_s), cache)  # fmt: skip
+        else:
+            timed = _toppra(knots, vlim * scale_v, alim * scale_a, rate, curve, parametrizer, cache)
         if timed is None:
             raise TrajectoryError("TOPP-RA found no feasible timing for the path")
         t, q, qd, qdd = timed
@@ -395,7 +478,8 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             attempt,
             curve,
             params.clearance,
-            parametrizer,
+            "filtered" if jerk_filter_s else parametrizer,
+            tuple(jerk_filter_s),
         )
         # the collision check (most of the cost) only once the limits and ranges hold
         problems = verify(scene, traj, start, goal, params, check_collisions=False)
@@ -415,7 +499,7 @@ def time_parameterise(scene: Scene, path: np.ndarray, params: TrajectoryParams) 
             if curve == "spline":
                 # the C2 spline rings at corners; PCHIP stays between neighbouring knots
                 curve, scale_v, scale_a = "pchip", 1.0, 1.0
-            elif parametrizer != "const_accel":
+            elif parametrizer != "const_accel" and not jerk_filter_s:
                 # ParametrizeSpline re-interpolates q(t) between TOPP-RA's grid points and may
                 # leave the curve (and the ranges); const_accel samples the curve itself
                 parametrizer, scale_v, scale_a = "const_accel", 1.0, 1.0

@@ -537,6 +537,14 @@ def mcap_bytes(scene: Scene, traj: Trajectory, info: ExportInfo) -> bytes:
     return buf.getvalue()
 
 
+def _timing(traj: Trajectory) -> str:
+    """The toppra parametrizer, or the jerk-limited timing's box filters (objective jerk)."""
+    if traj.parametrizer in PARAMETRIZERS:
+        return PARAMETRIZERS[traj.parametrizer]
+    widths = " + ".join(f"{w:g}" for w in traj.jerk_filter_s)
+    return f"jerk-limited: s(t) through box filters of {widths} s"
+
+
 def metadata(scene: Scene, traj: Trajectory, info: ExportInfo) -> dict[str, str]:
     """The key-value pairs of the file's ``latentcgan`` metadata record."""
     c = scene.condition
@@ -553,7 +561,7 @@ def metadata(scene: Scene, traj: Trajectory, info: ExportInfo) -> dict[str, str]
         "joint_names": ",".join(JOINT_NAMES),
         "time_parameterisation": (
             f"toppra TOPP-RA on a {traj.curve} through {len(traj.knots)} knots, "
-            f"{PARAMETRIZERS[traj.parametrizer]}, limits, collisions and clearance verified "
+            f"{_timing(traj)}, limits, collisions and clearance verified "
             "on the samples"
         ),
         "latentcgan_version": __version__,
