@@ -40,6 +40,7 @@ import torch
 
 from latentcgan.config import PlanParams
 from latentcgan.errors import InputError
+from latentcgan.planning.flow_kernel import FlowKernel, flow_kernel
 from latentcgan.planning.latent import (
     candidate_controls,
     candidate_curves,
@@ -161,6 +162,10 @@ class Planner:
         self._controls: dict[int, np.ndarray] = {}
         self._pair = torch.zeros(2, dtype=torch.long)
         self._nets: dict[str, torch.nn.Module] = {}  # E and G with their weights frozen
+        # the flow's E and G at the condition as plain tensor operations (flow_kernel), None:
+        # zuko's own path (another model, or use_flow_kernel False)
+        self.use_flow_kernel = True
+        self._kernel: FlowKernel | None = None
 
     @classmethod
     def load(cls, path: str | Path | None = None, params: PlanParams | None = None) -> Planner:
@@ -214,6 +219,8 @@ class Planner:
             device = self._gates["generator"][0].device
             self._pair = torch.zeros(2, dtype=torch.long, device=device)
             self._index = {}  # index tensors live on the networks' device
+            generator, gates = self._nets["generator"], self._gates["generator"]
+            self._kernel = flow_kernel(generator, gates) if self.use_flow_kernel else None
         self.condition_s = time.perf_counter() - t0
 
     def _need_condition(self) -> None:
@@ -239,7 +246,11 @@ class Planner:
             return x.clamp(0.0, 1.0)
         gates = self._gates["encoder"]
         with torch.inference_mode():  # no autograd bookkeeping (E and G ~10 % faster here)
-            z = self._nets["encoder"].forward_features(x.to(gates[0].device), gates, self._pair)
+            x = x.to(gates[0].device)
+            if self._kernel is not None:
+                z = self._kernel.encode(x)
+            else:
+                z = self._nets["encoder"].forward_features(x, gates, self._pair)
             z = z.clamp(0.0, 1.0).cpu()
         return z.clone()  # a normal tensor again: Adam may start from curves built on it
 
@@ -249,10 +260,9 @@ class Planner:
             return unscale_joints(latent.double().clamp(0.0, 1.0).numpy())
         gates = self._gates["generator"]
         k = len(latent)
+        net = self._nets["generator"] if self._kernel is None else self._kernel
         with torch.inference_mode():
-            theta = generate_paths(
-                self._nets["generator"], latent.to(gates[0].device), gates, self._index_of(k)
-            )
+            theta = generate_paths(net, latent.to(gates[0].device), gates, self._index_of(k))
             return joint_array(theta)
 
     def propose(

@@ -1,0 +1,246 @@
+"""The flow's G and E at one condition as a few plain tensor operations (issue 23, item 3).
+
+The planning variant's G is zuko's coupling spline flow (``models.FlowGenerator``: couplings of
+``MaskedAutoregressiveTransform`` with ``MonotonicRQSTransform`` splines, ``passes=2``) and E is
+its exact inverse. Evaluated through zuko, every call builds a transform object per coupling,
+runs each hyper network on the input concatenated with the condition, and E runs every hyper
+network twice (zuko's two-pass inverse, the first pass on zeros); at the planner's batch sizes
+that Python and tensor set-up is nearly all of E's and G's cost.
+
+At a fixed condition much of it is constant. In a 2-pass coupling the first half ``a`` of the
+coordinates is moved by splines that see the condition alone, and half of every hyper network's
+hidden units see the condition alone too. :func:`flow_kernel` evaluates those once (zuko's own
+network on zeros and the context) and keeps: the ``a`` splines' knot tables, and the hyper
+network reduced to the units that see ``x_a``, with the constant units folded into the biases.
+A call is then, per coupling, three small matrix products, the ``b`` splines' tables and the
+spline formulas (zuko's, term by term). The same function as zuko's to float32 rounding (the
+folded sums add in another order: ~1e-7 in the cube); ``tests/planning/test_flow_kernel.py``.
+No gradient: the optimiser keeps zuko's path. Anything else than that structure: ``None``
+(callers keep zuko).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """One coupling at one condition: ``y_a = s_a(x_a)``, ``y_b = s_b(x_b | x_a)``."""
+
+    a: slice
+    """The coordinates whose splines see the condition alone."""
+    b: slice
+    """The coordinates whose splines also see ``x_a``."""
+    table_a: torch.Tensor
+    """(|a|, 3 (bins + 1)) knots of the ``a`` splines: horizontal, vertical, derivatives."""
+    layers: tuple[tuple[torch.Tensor, torch.Tensor], ...]
+    """(weight, bias) of the hyper network's units that see ``x_a``, constants folded in; the
+    last gives the ``b`` splines' raw parameters (|b| x (3 bins - 1))."""
+    bins: int
+    bound: float
+    log_slope: float
+
+
+@dataclass(frozen=True)
+class FlowKernel:
+    """G and E of a ``FlowGenerator`` at one condition (see the module doc)."""
+
+    couplings: tuple[Coupling, ...]
+    bound: float
+    """``FlowGenerator.BOUND``: the cube [0, 1] is mapped onto [-bound, bound]."""
+
+    def generate(self, z: torch.Tensor) -> torch.Tensor:
+        """G(z, c) (N, 6) in the scaled joint cube for latents z (N, 6): ``forward_features``."""
+        u = self.bound * (2.0 * z - 1.0)
+        for c in self.couplings:
+            u = _forward(c, u)
+        return 0.5 * (u / self.bound + 1.0)
+
+    def forward_features(self, z: torch.Tensor, gates=None, index=None) -> torch.Tensor:
+        """:meth:`generate` under the ``FlowGenerator`` signature (``latent.generate_paths``):
+        the kernel's own condition, so ``gates`` and ``index`` are not read."""
+        return self.generate(z)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """E(x, c) = G^-1 (N, 6) for scaled postures x (N, 6): ``inverse_features``."""
+        u = self.bound * (2.0 * x - 1.0)
+        for c in reversed(self.couplings):
+            u = _inverse(c, u)
+        return 0.5 * (u / self.bound + 1.0)
+
+
+def flow_kernel(generator: torch.nn.Module, gates: list[torch.Tensor]) -> FlowKernel | None:
+    """The kernel of ``generator`` (a ``models.FlowGenerator``) at the condition whose features
+    ``gates`` are (``condition_gates``: one (1, context) tensor); None for any other network or
+    structure."""
+    try:
+        from zuko.flows.autoregressive import MaskedAutoregressiveTransform
+        from zuko.nn import MaskedLinear
+        from zuko.transforms import MonotonicRQSTransform
+    except ImportError:
+        return None
+    transform = getattr(generator, "transform", None)
+    bound = getattr(generator, "BOUND", None)
+    if transform is None or bound is None or len(gates) != 1 or gates[0].shape[0] != 1:
+        return None
+    couplings = []
+    with torch.no_grad():
+        for t in getattr(transform, "transforms", ()):
+            univariate = getattr(t, "univariate", None)
+            if not isinstance(t, MaskedAutoregressiveTransform) or t.passes != 2:
+                return None
+            if getattr(univariate, "func", None) is not MonotonicRQSTransform:
+                return None
+            layers = list(t.hyper)
+            linears = layers[::2]
+            if not all(isinstance(m, MaskedLinear) for m in linears) or not all(
+                isinstance(m, torch.nn.ReLU) for m in layers[1::2]
+            ):
+                return None
+            coupling = _coupling(t, linears, gates[0], dict(univariate.keywords), float(bound))
+            if coupling is None:
+                return None
+            couplings.append(coupling)
+    if not couplings:
+        return None
+    return FlowKernel(tuple(couplings), float(bound))
+
+
+def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -> Coupling | None:
+    features = int(t.order.numel())
+    group = t.order.tolist()  # 0: the splines see the condition alone, 1: also x_a
+    a = [i for i in range(features) if group[i] == 0]
+    b = [i for i in range(features) if group[i] == 1]
+    if not a or not b or a != list(range(a[0], a[-1] + 1)) or b != list(range(b[0], b[-1] + 1)):
+        return None
+    total = t.total
+    if [tuple(s) for s in t.shapes] != [(total // 3 + 1,), (total // 3 + 1,), (total // 3,)]:
+        return None
+    bins = total // 3 + 1
+    if keywords.keys() - {"slope", "bound"} or keywords.get("bound", 5.0) != bound:
+        return None
+    log_slope = math.log(keywords.get("slope", 1e-3))
+    # zuko's network on (x = 0, c): exact for every unit that does not see x; in float64, so
+    # that the folded constants are the float32 rounding of their exact values
+    dtype = context.dtype
+    zeros = torch.zeros(1, features, dtype=torch.float64, device=context.device)
+    h = torch.cat([zeros, context.double()], dim=1)
+    seen = torch.zeros(h.shape[1], dtype=torch.bool, device=h.device)
+    seen[:features] = True  # the inputs (then units) that see x
+    if linears[0].mask[:, b].any():
+        return None  # x_b must reach nothing in its own coupling
+    reduced = []
+    for i, lin in enumerate(linears):
+        w, b64 = (lin.mask * lin.weight).detach().double(), lin.bias.detach().double()
+        depends = lin.mask[:, seen].any(dim=1)
+        cols = seen.clone()
+        if i == 0:
+            cols[b] = False  # the reduced network reads x_a alone
+        weight = w[depends][:, cols].to(dtype).contiguous()  # the weights as they are
+        bias = h[0, ~seen] @ w[depends][:, ~seen].T + b64[depends]  # the constant units
+        out = F.linear(h, w, b64)
+        if i < len(linears) - 1:
+            out = out.relu()
+        reduced.append((weight, bias[None].to(dtype).contiguous()))
+        h, seen = out, depends
+    # output rows: feature-major, ``total`` parameters each; those of b see x_a, those of a not
+    rows = seen.reshape(features, total)
+    if not (rows[b].all() and not rows[a].any()):
+        return None
+    phi_a = h[0].reshape(features, total)[a]  # (|a|, total) constant
+    table_a = _table(phi_a, bins, bound, log_slope).to(dtype)  # (|a|, 3 (bins + 1))
+    return Coupling(
+        slice(a[0], a[-1] + 1),
+        slice(b[0], b[-1] + 1),
+        table_a,
+        tuple(reduced),
+        bins,
+        bound,
+        log_slope,
+    )
+
+
+def _table(phi: torch.Tensor, bins: int, bound: float, log_slope: float) -> torch.Tensor:
+    """(..., f, 3 (bins + 1)) knots (horizontal, vertical, derivatives) from raw spline
+    parameters (..., f, 3 bins - 1), as zuko's ``MonotonicRQSTransform.__init__`` computes them
+    (widths and heights side by side: the same operations on both)."""
+    wh, derivatives = phi[..., : 2 * bins], phi[..., 2 * bins :]
+    wh = wh / (1 + abs(2 * wh / log_slope))
+    derivatives = derivatives / (1 + abs(derivatives / log_slope))
+    wh = F.pad(F.softmax(wh.unflatten(-1, (2, bins)), dim=-1), (1, 0), value=0)
+    knots = bound * (2 * torch.cumsum(wh, dim=-1) - 1)  # (..., f, 2, bins + 1)
+    derivatives = torch.exp(F.pad(derivatives, (1, 1), value=0))
+    return torch.cat((knots.flatten(-2), derivatives), dim=-1)
+
+
+def _offsets(bins: int, device) -> torch.Tensor:
+    n = bins + 1
+    return torch.tensor([0, 1, n, n + 1, 2 * n, 2 * n + 1], device=device)
+
+
+def _spline(table: torch.Tensor, x: torch.Tensor, bins: int, inverse: bool) -> torch.Tensor:
+    """zuko's ``MonotonicRQSTransform._call`` (``_inverse``) of x (R, C) under knot tables
+    (R, C, 3 (bins + 1)) or, for one table per column, (C, 3 (bins + 1))."""
+    n = bins + 1
+    row = 1 if inverse else 0
+    shared = table.dim() == 2
+    if shared:  # column-major: x.T (C, R) against the (C, .) tables
+        x = x.T.contiguous()
+        seq = table[:, row * n : (row + 1) * n].contiguous()
+        k = torch.searchsorted(seq, x) - 1  # (C, R): zuko's sum(seq < x) - 1
+    else:
+        seq = table[..., row * n : (row + 1) * n].contiguous()
+        k = torch.searchsorted(seq, x.contiguous()[..., None]).squeeze(-1) - 1
+    mask = torch.logical_and(0 <= k, k < bins)
+    k = k.clamp(0, bins - 1)  # zuko: k % bins; the same knots wherever mask holds
+    index = k[..., None] + _offsets(bins, k.device)
+    if shared:
+        knots = table.gather(1, index.flatten(1)).unflatten(1, (-1, 6))
+    else:
+        knots = table.gather(-1, index)
+    x0, x1, y0, y1, d0, d1 = knots.unbind(-1)
+    s = (y1 - y0) / (x1 - x0)
+    if inverse:
+        y_ = x - y0  # zuko: mask * (y - y0); where mask fails the result is y itself
+        a = (y1 - y0) * (s - d0) + y_ * (d0 + d1 - 2 * s)
+        b = (y1 - y0) * d0 - y_ * (d0 + d1 - 2 * s)
+        c = -s * y_
+        z = 2 * c / (-b - (b**2 - 4 * a * c).sqrt())
+        out = x0 + z * (x1 - x0)
+    else:
+        z = (x - x0) / (x1 - x0)  # zuko: mask * (x - x0) / ...; likewise
+        out = y0 + (y1 - y0) * (s * z**2 + d0 * z * (1 - z)) / (s + (d0 + d1 - 2 * s) * z * (1 - z))
+    out = torch.where(mask, out, x)
+    return out.T if shared else out
+
+
+def _table_b(c: Coupling, xa: torch.Tensor) -> torch.Tensor:
+    h = xa
+    last = len(c.layers) - 1
+    for i, (w, bias) in enumerate(c.layers):
+        h = torch.addmm(bias, h, w.T)
+        if i < last:
+            h = h.relu_()
+    return _table(h.unflatten(-1, (-1, 3 * c.bins - 1)), c.bins, c.bound, c.log_slope)
+
+
+def _join(c: Coupling, ya: torch.Tensor, yb: torch.Tensor) -> torch.Tensor:
+    return torch.cat((ya, yb) if c.a.start == 0 else (yb, ya), dim=1)
+
+
+def _forward(c: Coupling, x: torch.Tensor) -> torch.Tensor:
+    xa = x[:, c.a]
+    ya = _spline(c.table_a, xa, c.bins, False)
+    yb = _spline(_table_b(c, xa), x[:, c.b], c.bins, False)
+    return _join(c, ya, yb)
+
+
+def _inverse(c: Coupling, y: torch.Tensor) -> torch.Tensor:
+    xa = _spline(c.table_a, y[:, c.a], c.bins, True)
+    xb = _spline(_table_b(c, xa), y[:, c.b], c.bins, True)
+    return _join(c, xa, xb)
