@@ -78,14 +78,18 @@ lint: install
 bench: install
 	$(BIN)/python benchmarks/collision.py
 
-## make experiment NAME=hn10 SET="-S train.hardneg_every=10" [QUEUE=1]: one training experiment on
-## the short evaluation path (train@full + evaluate@full) as a DVC experiment, in a temporary copy
-## of the workspace (QUEUE=1: queued instead; run the queue with `dvc queue start -j 2`). Then
-## `make experiments-report` adds it to reports/experiments.{json,md}.
+## make experiment NAME=hn10 SET="-S train.hardneg_every=10" [VARIANT=full] [QUEUE=1]: one training
+## experiment on the short evaluation path (train@VARIANT + evaluate@VARIANT and what they need)
+## as a DVC experiment, in a temporary copy of the workspace (QUEUE=1: queued instead; run the
+## queue with `dvc queue start -j 2`). VARIANT=flow_pathdistill with SET="-S
+## variants.flow_pathdistill.KEY=…" or "-S path_targets.KEY=…": an experiment on the flow
+## variant (its targets stage reruns first when they change). Then `make experiments-report`
+## adds it to reports/experiments.{json,md}.
+EXPERIMENT_VARIANT = $(VARIANT)
 experiment: install
 	@test -n "$(NAME)" || { echo "error: NAME=... is required (the experiment's name)"; exit 2; }
-	$(BIN)/python -m latentcgan.experiments.sweeps --check-cache
-	$(BIN)/dvc exp run $(if $(QUEUE),--queue,--temp) -n $(NAME) $(SET) evaluate@full
+	$(BIN)/python -m latentcgan.experiments.sweeps --check-cache --variant $(EXPERIMENT_VARIANT)
+	$(BIN)/dvc exp run $(if $(QUEUE),--queue,--temp) -n $(NAME) $(SET) evaluate@$(EXPERIMENT_VARIANT)
 
 experiments-report: install
 	$(BIN)/python -m latentcgan.experiments.sweeps

@@ -46,6 +46,34 @@ def test_rows_from_exp_show_have_the_params_diff_and_the_figures():
     assert row["c_success_pct"] == 25.0 and row["test_success_pct"] == 21.0
 
 
+def test_an_experiment_of_the_flow_variant_reads_its_own_metrics_files():
+    """`make experiment VARIANT=flow_pathdistill`: full's files are the baseline's, the flow's
+    changed; the row takes the flow's figures and names the variant."""
+
+    def files(params, metrics):
+        return {"params": {"params.yaml": {"data": params}},
+                "metrics": {k: {"data": v} for k, v in metrics.items()}}  # fmt: skip
+
+    flow_train = {**TRAIN, "steps": 6000}
+    flow = S.variant_files("flow_pathdistill")
+    old_flow = {flow[0]: {**TRAIN, "steps": 1}, flow[1]: TIMES, flow[2]: EVALUATE}
+    full = {S.TRAIN: TRAIN, S.TRAIN_TIMES: TIMES, S.EVALUATE: EVALUATE}
+    new_eval = {"splits": {"test": {"success_pct": 55.0}}}
+    base = {"path_targets": {"candidates": 64}}
+    exp = {"path_targets": {"candidates": 256}}
+    entries = [{
+        "rev": "b" * 40,
+        "data": files(base, {**full, **old_flow}),
+        "experiments": [{"revs": [{
+            "rev": "e" * 40, "name": "cand256",
+            "data": files(exp, {**full, flow[0]: flow_train, flow[1]: TIMES, flow[2]: new_eval}),
+        }]}],
+    }]  # fmt: skip
+    (row,) = S.parse_exp_show(entries)
+    assert row["variant"] == "flow_pathdistill" and row["steps"] == 6000
+    assert row["test_success_pct"] == 55.0 and row["params"] == {"path_targets.candidates": 256}
+
+
 def test_merge_replaces_a_rerun_and_keeps_its_hand_written_note():
     (row,) = S.parse_exp_show(_exp_show())
     registry = [{**row, "test_success_pct": 1.0, "note": "hypothesis and verdict"}]

@@ -80,16 +80,44 @@ def _file(data: dict, kind: str, path: str) -> dict:
     return ((data.get(kind) or {}).get(path) or {}).get("data") or {}
 
 
+def experiment_variant(data: dict, base_data: dict) -> str:
+    """The variant an experiment trained: the one whose ``metrics/train/<variant>.json``
+    differs from its baseline commit's (``make experiment VARIANT=…`` runs
+    ``evaluate@<variant>``); ``full`` when none does (or only full's)."""
+    for path in sorted((data.get("metrics") or {}).keys()):
+        if not (path.startswith("metrics/train/") and path.endswith(".json")):
+            continue
+        variant = path.removeprefix("metrics/train/").removesuffix(".json")
+        if variant != "full" and _file(data, "metrics", path) != _file(base_data, "metrics", path):
+            return variant
+    return "full"
+
+
+def variant_files(variant: str) -> tuple[str, str, str]:
+    """The train metrics, train timings and evaluate metrics files of ``variant``."""
+    if variant == "full":
+        return TRAIN, TRAIN_TIMES, EVALUATE
+    return (
+        f"metrics/train/{variant}.json",
+        f"metrics/timings/train/{variant}.json",
+        f"metrics/evaluate/{variant}.json",
+    )
+
+
 def parse_exp_show(entries: list[dict]) -> list[dict]:
     """Registry rows from ``dvc exp show --json`` output: one per experiment that has its
-    metrics (the baseline commits themselves and failed runs are skipped)."""
+    metrics (the baseline commits themselves and failed runs are skipped), each from the
+    metrics files of the variant it trained (:func:`experiment_variant`)."""
     rows = []
     for base in entries:
-        base_params = _flatten(_file(base.get("data") or {}, "params", "params.yaml"))
+        base_data = base.get("data") or {}
+        base_params = _flatten(_file(base_data, "params", "params.yaml"))
         for group in base.get("experiments") or []:
             for rev in group.get("revs") or []:
                 data = rev.get("data") or {}
-                train = _file(data, "metrics", TRAIN)
+                variant = experiment_variant(data, base_data)
+                paths = variant_files(variant)
+                train = _file(data, "metrics", paths[0])
                 if not train:
                     continue
                 params = _flatten(_file(data, "params", "params.yaml"))
@@ -98,11 +126,12 @@ def parse_exp_show(entries: list[dict]) -> list[dict]:
                     for k, v in sorted(params.items())
                     if base_params.get(k) != v and k not in IGNORED
                 }
-                files = [_file(data, "metrics", f) for f in (TRAIN, TRAIN_TIMES, EVALUATE)]
-                rows.append(
-                    _row(rev.get("name") or rev.get("rev", "")[:7], rev.get("rev"),
-                         base.get("rev"), "dvc exp", diff, files)
-                )  # fmt: skip
+                files = [_file(data, "metrics", f) for f in paths]
+                row = _row(rev.get("name") or rev.get("rev", "")[:7], rev.get("rev"),
+                           base.get("rev"), "dvc exp", diff, files)  # fmt: skip
+                if variant != "full":
+                    row["variant"] = variant
+                rows.append(row)
     return rows
 
 
@@ -195,7 +224,9 @@ def render(rows: list[dict], figure: Path | None) -> str:
     for r in rows:
         t1 = f"{_f(r['test_success_pct'])} ({_f(r['test_collision_free_pct'])})"
         out.append(
-            f"| {r['name']} (`{(r['baseline'] or '')[:7]}`) | {_diff_text(r['params'])} | "
+            f"| {r['name']} (`{(r['baseline'] or '')[:7]}`"
+            f"{', train@' + r['variant'] if r.get('variant') else ''}) | "
+            f"{_diff_text(r['params'])} | "
             f"{r['steps']} | {_f(r['minutes'])} | {_f(r['steps_per_second'], '.2f')} | "
             f"{_f(r['a_generated_any_pct'])} | {_f(r['b_median_cm'])} / "
             f"{_f(r['b_under_5cm_pct'])} | {_f(r['c_success_pct'])} | "
@@ -393,19 +424,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--check-cache",
         action="store_true",
-        help="only check that a DVC experiment of evaluate@full can commit its result (every "
+        help="only check that a DVC experiment of evaluate@VARIANT can commit its result (every "
         "other stage's outputs in the cache; `make experiment` runs this first) and exit",
+    )
+    ap.add_argument(
+        "--variant",
+        default="full",
+        help="--check-cache: the variant the experiment trains (default full)",
     )
     args = ap.parse_args(argv)
     if args.check_cache:
         from latentcgan.errors import InputError
 
+        target = f"evaluate@{args.variant}"
         try:
-            check_cache(args.dvc)
+            check_cache(args.dvc, target)
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        print("the DVC cache holds every output an experiment of evaluate@full commits")
+        print(f"the DVC cache holds every output an experiment of {target} commits")
         return 0
     registry = json.loads(REGISTRY.read_text()) if REGISTRY.is_file() else []
     if not args.no_collect:
