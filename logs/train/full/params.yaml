@@ -1,0 +1,83 @@
+variant: full
+steps: 20000
+ablation_steps: 6000
+batch_size: 512
+conditions_per_batch: 8
+lr: 0.001
+betas:
+- 0.5
+- 0.999
+lr_schedule: cosine
+lr_final_fraction: 0.05
+d_steps: 1
+gan_loss: nonsaturating
+lambda_gan: 1.0
+lambda_rec: 100.0
+lambda_map: 10.0
+lambda_col: 100.0
+lambda_col_shelf: 1000.0
+clearance_switch: 0.1
+switch_rec: false
+region_fraction: 0.5
+line_fraction: 0.0
+lambda_line: 0.0
+lambda_map_final:
+col_warmup_steps: 0
+line_start_step: 0
+line_ramp_steps: 0
+line_encoder_grad: false
+hardneg_every: 0
+hardneg_pairs: 8
+hardneg_points: 32
+hardneg_buffer: 512
+hardneg_fraction: 0.25
+lambda_hardneg_d: 1.0
+lambda_hardneg_g: 1.0
+lambda_path: 0.0
+path_batch: 64
+path_end_weight: 10.0
+path_sampling: fixed
+lambda_smooth: 0.0
+smooth_triplets: 2
+smooth_waypoints: 200
+seed: 0
+validate_every: 1000
+validation_conditions: 8
+validation_samples: 256
+checkpoint_every: 500
+quality_conditions: 110
+threads: 1
+device: cpu
+model:
+  trunk:
+  - 128
+  - 128
+  - 128
+  - 128
+  - 128
+  - 128
+  - 128
+  gated:
+  - 3
+  - 4
+  - 5
+  conv_channels:
+  - 4
+  - 4
+  - 8
+  - 8
+  - 16
+  obs_width: 128
+  spectral_norm: true
+  negative_slope: 0.2
+  residual: true
+  encoder_margin: 0.05
+  batch_norm: true
+  standardize_depth: false
+  kind: mlp
+  flow_transforms: 6
+  flow_bins: 16
+  flow_hidden:
+  - 128
+  - 128
+  flow_context: 64
