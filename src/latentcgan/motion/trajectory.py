@@ -234,6 +234,35 @@ def _curve_and_grid(knots: np.ndarray, curve: str):
     return path, gridpoints
 
 
+def _instance(
+    knots: np.ndarray,
+    vlim: np.ndarray,
+    alim: np.ndarray,
+    curve: str,
+    cache: dict | None,
+    parametrizer: str | None = None,
+):
+    """TOPP-RA under the joint speed and acceleration limits on the ``curve`` through ``knots``
+    (its curve and grid from ``cache`` when the knots and curve are the same; see
+    :func:`_toppra`); ``parametrizer`` None: toppra's default."""
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    key = (curve, knots.shape, knots.tobytes())
+    if cache is not None and cache.get("key") == key:
+        path, gridpoints = cache["path"], cache["gridpoints"]
+    else:
+        path, gridpoints = _curve_and_grid(knots, curve)
+        if cache is not None:
+            cache.update(key=key, path=path, gridpoints=gridpoints)
+    cons = [
+        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
+        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
+    ]
+    extra = {} if parametrizer is None else {"parametrizer": parametrizer}
+    return algo.TOPPRA(cons, path, gridpoints=gridpoints, **extra)
+
+
 def _toppra(
     knots: np.ndarray,
     vlim: np.ndarray,
@@ -251,23 +280,7 @@ def _toppra(
     keeps the curve and its grid between calls with the same knots and curve (re-timings under
     tightened limits).
     """
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
-    key = (curve, knots.shape, knots.tobytes())
-    if cache is not None and cache.get("key") == key:
-        path, gridpoints = cache["path"], cache["gridpoints"]
-    else:
-        path, gridpoints = _curve_and_grid(knots, curve)
-        if cache is not None:
-            cache.update(key=key, path=path, gridpoints=gridpoints)
-    cons = [
-        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
-        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
-    ]
-    instance = algo.TOPPRA(
-        cons, path, gridpoints=gridpoints, parametrizer=PARAMETRIZERS[parametrizer]
-    )
+    instance = _instance(knots, vlim, alim, curve, cache, PARAMETRIZERS[parametrizer])
     timed = instance.compute_trajectory(0.0, 0.0)
     if timed is None:
         return None
@@ -302,21 +315,8 @@ def _filtered(
     time-optimal one. Averaging may exceed a limit where the optimal profile dips briefly: the
     caller's sample check tightens the limits then, as for TOPP-RA's own timing.
     """
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
-    key = (curve, knots.shape, knots.tobytes())
-    if cache is not None and cache.get("key") == key:
-        path, gridpoints = cache["path"], cache["gridpoints"]
-    else:
-        path, gridpoints = _curve_and_grid(knots, curve)
-        if cache is not None:
-            cache.update(key=key, path=path, gridpoints=gridpoints)
-    cons = [
-        constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1)),
-        constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1)),
-    ]
-    instance = algo.TOPPRA(cons, path, gridpoints=gridpoints)
+    instance = _instance(knots, vlim, alim, curve, cache)
+    path = instance.path
     instance.compute_parameterization(0.0, 0.0)
     data = instance.problem_data
     if data.sd_vec is None or data.return_code.name != "Ok":
