@@ -270,6 +270,8 @@ stages:
       - src/latentcgan/planning/latent.py
       - src/latentcgan/planning/path_optimizer.py
       - src/latentcgan/planning/repair.py
+      - src/latentcgan/planning/flow_kernel.py
+      - src/latentcgan/planning/smoothing.py
       - src/latentcgan/recording/episodes.py
       - src/latentcgan/learning/models.py
       - src/latentcgan/world/queries.py
@@ -321,6 +323,8 @@ stages:
       - src/latentcgan/planning/latent.py
       - src/latentcgan/planning/path_optimizer.py
       - src/latentcgan/planning/repair.py
+      - src/latentcgan/planning/flow_kernel.py
+      - src/latentcgan/planning/smoothing.py
       - src/latentcgan/learning/models.py
       - src/latentcgan/world/queries.py
       - src/latentcgan/world/scene.py

@@ -5,10 +5,11 @@ Run: ``.venv/bin/python benchmarks/shortening.py [--queries 20] [--budgets 0.01 
 Per test query (every ``--every``-th of data/queries.npz, the first ``--queries``) at the clearance
 margin of ``trajectory.clearance`` (what ``latentcgan plan`` keeps): the planner's path
 (``plan.variant``'s model, ``plan.shorten: none``), then each method and budget on that same
-path: its wall time, joint-space length (rad), TOPP-RA duration (s) and peak jerk (rad/s^3)
-under the ``trajectory`` params; RRT-Connect (OMPL, simplified, seeded) on the same query for
-reference. Medians over the queries and ratios to RRT-Connect; writes
-``benchmarks/results/shortening.json``.
+path: its wall time, checks, joint-space length (rad), flange path length (m), TOPP-RA duration
+(s) and peak jerk (rad/s^3) under the ``trajectory`` params (``--picks``: the shortcut with each
+choice of point pairs; ``--budgets none``: no clock, every try done); RRT-Connect (OMPL,
+simplified, seeded) on the same query for reference. Medians over the queries and ratios to
+RRT-Connect; writes ``benchmarks/results/shortening.json``.
 """
 
 from __future__ import annotations
@@ -22,12 +23,19 @@ import numpy as np
 import torch
 
 from latentcgan.config import PlanParams, TrajectoryParams, load_section
+from latentcgan.experiments.timing_race import flange_length
 from latentcgan.files import load_npz, write_json
 from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
 from latentcgan.motion.planner import Planner
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
-from latentcgan.planning.repair import joint_length, plan_ompl, shorten_path, warm_up_ompl
+from latentcgan.planning.repair import (
+    joint_length,
+    plan_ompl,
+    shortcut_path,
+    shorten_path,
+    warm_up_ompl,
+)
 from latentcgan.world.queries import load_queries
 from latentcgan.world.scene import Condition, Scene
 
@@ -44,8 +52,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--queries", type=int, default=20)
     parser.add_argument("--every", type=int, default=16, help="take every n-th test query")
-    parser.add_argument("--budgets", type=float, nargs="+", default=[0.01, 0.03, 0.1])
+    parser.add_argument(
+        "--budgets",
+        type=lambda v: None if v == "none" else float(v),
+        nargs="+",
+        default=[0.01, 0.03, 0.1],
+        help="seconds, or none: no clock (the shortcut then does all its tries; deterministic)",
+    )
     parser.add_argument("--methods", nargs="+", default=["shortcut", "ompl"])
+    parser.add_argument(
+        "--picks",
+        nargs="+",
+        default=["flange"],
+        choices=["uniform", "joint", "flange"],
+        help="the shortcut's choice of point pairs (repair.shortcut_path's pick)",
+    )
     parser.add_argument("--out", default="benchmarks/results/shortening.json")
     parser.add_argument("--note", default="", help="what else ran on the machine")
     args = parser.parse_args()
@@ -69,14 +90,29 @@ def main() -> None:
             continue
         row = {"query": int(q), "plan": {"status": r.status, "ms": 1e3 * r.seconds["total"]}}
         none = timed(scene, r.path, traj_params)
-        row["none"] = {"ms": 0.0, "length": joint_length(r.path), **none}
-        for method in args.methods:
+        row["none"] = {
+            "ms": 0.0,
+            "length": joint_length(r.path),
+            "flange_m": flange_length(scene, r.path),
+            **none,
+        }
+        runs = [
+            (f"{m}/{pick}" if m == "shortcut" and len(args.picks) > 1 else m, m, pick)
+            for m in args.methods
+            for pick in (args.picks if m == "shortcut" else [None])
+        ]
+        for name, method, pick in runs:
             for budget in args.budgets:
-                s = shorten_path(scene, r.path, method, planner.dense_max_step, budget, 0)
+                if pick is not None:
+                    s = shortcut_path(scene, r.path, planner.dense_max_step, budget, 0, pick=pick)
+                else:
+                    s = shorten_path(scene, r.path, method, planner.dense_max_step, budget, 0)
                 assert scene.path_is_free(s.path, planner.dense_max_step)
-                row[f"{method}@{budget:g}"] = {
+                row[f"{name}@{'none' if budget is None else f'{budget:g}'}"] = {
                     "ms": 1e3 * s.seconds,
                     "length": s.length,
+                    "checks": s.checks,
+                    "flange_m": flange_length(scene, s.path),
                     "vertices": len(s.path),
                     **timed(scene, s.path, traj_params),
                 }
@@ -87,6 +123,7 @@ def main() -> None:
                 "ms": 1e3 * (time.perf_counter() - t),
                 "solve_ms": 1e3 * o.solve_s,
                 "length": joint_length(o.path),
+                "flange_m": flange_length(scene, o.path),
                 **timed(scene, o.path, traj_params),
             }
         rows.append(row)
@@ -102,10 +139,10 @@ def main() -> None:
     for k in keys:
         vals = {
             f: [r[k][f] for r in both if r[k].get(f) is not None]
-            for f in ("ms", "length", "duration_s", "peak_jerk")
+            for f in ("ms", "checks", "length", "flange_m", "duration_s", "peak_jerk")
         }
         summary[k] = {f"{f}_median": float(np.median(v)) if v else None for f, v in vals.items()}
-        for f in ("length", "duration_s"):
+        for f in ("length", "flange_m", "duration_s"):
             pairs = [
                 r[k][f] / r["rrtconnect"][f]
                 for r in both

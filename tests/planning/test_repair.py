@@ -15,6 +15,7 @@ from latentcgan.planning.repair import (
     plan_ompl,
     round_corners,
     segment_collisions,
+    shortcut_path,
     shorten_path,
 )
 
@@ -112,6 +113,22 @@ def test_shortening_keeps_the_ends_the_dense_check_and_never_lengthens(scene, me
         shorten_path(scene, path, "spline")
 
 
+def test_shortcut_pair_choices_each_give_a_free_shorter_path_and_a_bad_one_is_refused(scene):
+    path = _free_detour(scene)
+    flange = {}
+    for pick in ("uniform", "joint", "flange"):
+        result = shortcut_path(scene, path, 0.01, budget_s=None, seed=0, pick=pick)
+        assert np.array_equal(result.path[0], START) and np.array_equal(result.path[-1], GOAL)
+        assert scene.path_is_free(result.path, max_step=0.01)
+        assert result.length < joint_length(path)
+        p = scene.flange_position(result.path)
+        flange[pick] = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+    before = np.linalg.norm(np.diff(scene.flange_position(path), axis=0), axis=1).sum()
+    assert max(flange.values()) < before
+    with pytest.raises(InputError, match="shortcut pick 'nearest'"):
+        shortcut_path(scene, path, pick="nearest")
+
+
 def test_early_exit_dense_check_agrees_with_the_segment_check(scene):
     line = START + np.linspace(0, 1, 40)[:, None] * (GOAL - START)
     free_path = _free_detour(scene)
@@ -121,6 +138,19 @@ def test_early_exit_dense_check_agrees_with_the_segment_check(scene):
         assert free == (not segment.any()) and spent <= n
         assert len(dense_postures(path)) == n
     assert path_is_free_early(scene, line)[1] < segment_collisions(scene, line)[2] / 4
+
+
+def test_dense_check_of_a_path_with_free_waypoints_checks_only_between_them(scene):
+    # free waypoints, a colliding segment between them: still caught; a free path: the same
+    # verdict with every waypoint's check left out
+    hop = np.stack([START, GOAL])
+    assert scene.is_free(START) and scene.is_free(GOAL)
+    assert path_is_free_early(scene, hop, waypoints_free=True)[0] is False
+    free_path = _free_detour(scene)
+    assert all(scene.is_free(q) for q in free_path)
+    free, spent = path_is_free_early(scene, free_path, waypoints_free=True)
+    assert free and spent == len(dense_postures(free_path)) - len(free_path)
+    assert path_is_free_early(scene, free_path[[0, 0]], waypoints_free=True) == (True, 0)
 
 
 def test_cag_policy_goes_direct_on_many_stretches_or_an_exhausted_budget(scene):

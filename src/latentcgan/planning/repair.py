@@ -277,13 +277,28 @@ def dense_postures(path: np.ndarray, max_step: float = 0.01) -> np.ndarray:
 
 
 def path_is_free_early(
-    scene: Scene, path: np.ndarray, max_step: float = 0.01, stride: int = 16
+    scene: Scene,
+    path: np.ndarray,
+    max_step: float = 0.01,
+    stride: int = 16,
+    waypoints_free: bool = False,
 ) -> tuple[bool, int]:
     """The dense check's verdict on a joint path with an early exit: every ``stride``-th of its
     postures (:func:`dense_postures`) in one call first, then the others. The same postures
     and verdict as :func:`segment_collisions`; a colliding path usually costs 1/stride of them.
-    Returns ``(free, checks)``."""
+    ``waypoints_free``: the caller has found every waypoint of ``path`` free already (with this
+    scene), so only the postures between them are checked (the same verdict; on a 200-waypoint
+    candidate about a third fewer checks). Returns ``(free, checks)``."""
     postures = dense_postures(path, max_step)
+    if waypoints_free:
+        path = np.atleast_2d(np.asarray(path, dtype=float))
+        steps = np.maximum(1, np.ceil(np.abs(np.diff(path, axis=0)).max(axis=1) / max_step))
+        inner = np.ones(len(postures), dtype=bool)
+        inner[0] = False
+        inner[np.cumsum(steps).astype(int)] = False  # each segment's end: the next waypoint
+        postures = postures[inner]
+        if not len(postures):
+            return True, 0
     coarse = np.zeros(len(postures), dtype=bool)
     coarse[::stride] = True
     coarse[-1] = True
@@ -602,7 +617,7 @@ def check_candidates(
         if colliding[c]:
             continue
         dense += 1
-        free, spent = path_is_free_early(scene, paths[c], max_step)
+        free, spent = path_is_free_early(scene, paths[c], max_step, waypoints_free=True)
         checks += spent
         if free:
             return CandidateCheck(c, colliding, dense, checks)
@@ -645,6 +660,45 @@ def _dedupe(path: np.ndarray) -> np.ndarray:
     return path[keep]
 
 
+def _pick_pair(out, seg, cum, s12):
+    """The points at arc lengths s1 < s2 on the polyline ``out`` (segment norms ``seg``, their
+    cumulative sum ``cum``), with their segment indices; None when both lie on one segment."""
+    s1, s2 = s12
+    k1 = min(int(np.searchsorted(cum, s1, side="right")) - 1, len(seg) - 1)
+    k2 = min(int(np.searchsorted(cum, s2, side="right")) - 1, len(seg) - 1)
+    if k2 - k1 < 1:
+        return None
+    p1 = out[k1] + (s1 - cum[k1]) / max(seg[k1], 1e-12) * (out[k1 + 1] - out[k1])
+    p2 = out[k2] + (s2 - cum[k2]) / max(seg[k2], 1e-12) * (out[k2 + 1] - out[k2])
+    return k1, k2, p1, p2
+
+
+def _pick_best_pair(scene, out, seg, cum, rng, pairs, flange):
+    """Of ``pairs`` uniform random point pairs on ``out``, the one a shortcut would shorten most:
+    with ``flange`` None (``pick="joint"``), the path length between them minus their distance
+    (rad); else the same of the flange's path (``flange``: the vertices' flange positions, the
+    flange taken as linear between them) against the flange distance of the two points (m).
+    None when no pair lies on two segments."""
+    s12 = np.sort(rng.uniform(0.0, cum[-1], (pairs, 2)), axis=1)
+    k = np.minimum(np.searchsorted(cum, s12, side="right") - 1, len(seg) - 1)  # (pairs, 2)
+    ok = k[:, 1] > k[:, 0]
+    if not ok.any():
+        return None
+    s12, k = s12[ok], k[ok]
+    frac = (s12 - cum[k]) / np.maximum(seg[k], 1e-12)  # (n, 2)
+    p = out[k] + frac[..., None] * (out[k + 1] - out[k])  # (n, 2, 6)
+    if flange is None:
+        gain = (s12[:, 1] - s12[:, 0]) - np.linalg.norm(p[:, 1] - p[:, 0], axis=1)
+    else:
+        fseg = np.linalg.norm(np.diff(flange, axis=0), axis=1)
+        fcum = np.r_[0.0, np.cumsum(fseg)]
+        arc = np.diff(fcum[k] + frac * fseg[k], axis=1)[:, 0]
+        ends = scene.flange_position(p.reshape(-1, 6)).reshape(-1, 2, 3)
+        gain = arc - np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+    i = int(np.argmax(gain))
+    return int(k[i, 0]), int(k[i, 1]), p[i, 0], p[i, 1]
+
+
 def shortcut_path(
     scene: Scene,
     path: np.ndarray,
@@ -653,6 +707,9 @@ def shortcut_path(
     seed: int = 0,
     tries: int = 16,
     rounds: int = 2,
+    shortcut_until: float = 0.7,
+    pick: str = "flange",
+    pairs: int = 8,
 ) -> ShortenResult:
     """Shorten a densely free joint path (T, 6): greedy farthest reach, random shortcuts, then
     its corners rounded.
@@ -660,12 +717,17 @@ def shortcut_path(
     (1) From the start, the farthest waypoint reachable in a straight, densely free motion
     (:meth:`_Checker.motion_free`, the dense-check rule, coarse samples first with an early
     exit) is found by a binary search over the later waypoints, and the path jumps there; the
-    same from that waypoint on, to the goal. (2) Up to ``tries`` random pairs of points on the
-    path (uniform in its length, on different segments) are joined straight when that motion is
-    free (OMPL's ``shortcutPath`` on our check), cutting the corners left by (1); the two
-    pieces of the segments a shortcut leaves from and arrives on are checked too. Every segment
-    of the result has thus passed the dense check itself. (1) stops at ``budget_s`` with what
-    it has (the rest of the path unchanged), (2) at half of it; (3) up to ``rounds`` rounds of
+    same from that waypoint on, to the goal. (2) Up to ``tries`` pairs of points on the path
+    (on different segments) are joined straight when that motion is free (OMPL's
+    ``shortcutPath`` on our check), cutting the corners left by (1); the shortcut is checked
+    first, then the two pieces of the segments it leaves from and arrives on. Every segment of
+    the result has thus passed the dense check itself. Each try's pair: ``pick="uniform"``, one
+    pair uniform in the path's length (OMPL's choice); ``"joint"`` / ``"flange"``, the best of
+    ``pairs`` such pairs by what the shortcut would save in joint-space length / in the flange's
+    path length (the flange taken as linear between the vertices; the default: Table 3's
+    length is the flange's, and a straight joint motion can lengthen it; reports/shortening.md).
+    (1) stops at ``budget_s`` with what it has (the rest of the path unchanged), (2) at
+    ``shortcut_until`` of it; (3) up to ``rounds`` rounds of
     :func:`round_corners` (Chaikin, cut 1/4: TOPP-RA's duration falls by ~4-7 % over the path
     with sharp corners, measured) until ``budget_s``, when (1) reached the goal and 30 % of the
     budget is left, verified densely (a round is ~5 ms here: the budget may be overrun by one
@@ -673,6 +735,8 @@ def shortcut_path(
     (the result then depends on the inputs alone).
     Seeded.
     """
+    if pick not in ("uniform", "joint", "flange"):
+        raise InputError(f"shortcut pick {pick!r}: expected uniform, joint or flange")
     t0 = time.perf_counter()
     original = np.asarray(path, dtype=float)
     path = _dedupe(original)
@@ -716,27 +780,32 @@ def shortcut_path(
         i = lo
     out = path[keep]
     rng = np.random.default_rng(seed)
+    flange = scene.flange_position(out) if pick == "flange" and len(out) >= 3 else None
     for _ in builtins.range(tries):
-        if len(out) < 3 or time.perf_counter() > t0 + 0.5 * budget_s:
+        if len(out) < 3 or time.perf_counter() > t0 + shortcut_until * budget_s:
             break
         seg = np.linalg.norm(np.diff(out, axis=0), axis=1)
         cum = np.r_[0.0, np.cumsum(seg)]
-        s1, s2 = np.sort(rng.uniform(0.0, cum[-1], 2))
-        k1 = min(int(np.searchsorted(cum, s1, side="right")) - 1, len(seg) - 1)
-        k2 = min(int(np.searchsorted(cum, s2, side="right")) - 1, len(seg) - 1)
-        if k2 - k1 < 1:
+        if pick == "uniform":
+            picked = _pick_pair(out, seg, cum, np.sort(rng.uniform(0.0, cum[-1], 2)))
+        else:
+            picked = _pick_best_pair(scene, out, seg, cum, rng, pairs, flange)
+        if picked is None:
             continue
-        p1 = out[k1] + (s1 - cum[k1]) / max(seg[k1], 1e-12) * (out[k1 + 1] - out[k1])
-        p2 = out[k2] + (s2 - cum[k2]) / max(seg[k2], 1e-12) * (out[k2 + 1] - out[k2])
+        k1, k2, p1, p2 = picked
         # the new segments: the shortcut and the two pieces of the segments it leaves from and
-        # arrives on, each checked by the dense rule itself (so the result needs no re-check)
+        # arrives on, each checked by the dense rule itself (so the result needs no re-check);
+        # the shortcut first: it is the one that collides when any does, and its coarse postures
+        # usually find that at a fraction of the pieces' dense cost
         if (
-            checker.motion_free(out[k1], p1)
-            and checker.motion_free(p1, p2)
+            checker.motion_free(p1, p2)
+            and checker.motion_free(out[k1], p1)
             and checker.motion_free(p2, out[k2 + 1])
         ):
             out = _dedupe(np.concatenate([out[: k1 + 1], p1[None], p2[None], out[k2 + 1 :]]))
             cuts += 1
+            if flange is not None:
+                flange = scene.flange_position(out)
     checks = checker.checks
     if rounds and reached and time.perf_counter() < deadline - 0.3 * budget_s:
         out, spent = round_corners(scene, out, max_step, rounds, deadline=deadline)
