@@ -55,6 +55,17 @@ ABLATIONS = {
 }
 
 
+#: Per-run figures: planning time, joint-space and flange path length, duration, jerk
+FIELDS = (
+    "planning_s",
+    "joint_length_rad",
+    "flange_length_m",
+    "duration_s",
+    "peak_jerk",
+    "rms_jerk",
+)
+
+
 def off_grid_conditions(rng, n: int) -> list[Condition]:
     grid = np.array([g.condition.as_array() for g in grid_conditions.grid()])
     lo, hi = grid.min(axis=0), grid.max(axis=0)
@@ -66,13 +77,15 @@ def off_grid_conditions(rng, n: int) -> list[Condition]:
     return out
 
 
-def figures(sol, t=None) -> dict[str, float]:
+def figures(scene, sol, t=None) -> dict[str, float]:
     t = sol.trajectory if t is None else t
+    flange = scene.flange_position(np.asarray(sol.joint_path, dtype=float))
     a = np.asarray(t.acceleration)
     jerk = np.diff(a, axis=0) * t.sample_rate_hz if len(a) > 1 else np.zeros((1, 6))
     return {
         "planning_s": sol.planning_s,
         "joint_length_rad": joint_length(sol.joint_path),
+        "flange_length_m": float(np.linalg.norm(np.diff(flange, axis=0), axis=1).sum()),
         "duration_s": float(t.duration),
         "peak_jerk": smoothness(t)["peak_jerk_rad_s3"],
         "rms_jerk": float(np.sqrt((jerk**2).sum(axis=1).mean())),
@@ -120,11 +133,11 @@ def main(argv=None) -> int:
                 try:
                     sol = solve_query(scene, *ends, name, objective, model, params=p,
                                       trajectory_params=traj, latent_planner=planner)  # fmt: skip
-                    row[key] = figures(sol)
+                    row[key] = figures(scene, sol)
                     if key == "latent/none" and args.ablations:
                         timed = time_parameterise(margin_scene, sol.joint_path, traj,
                                                   plan.jerk_filter_s)  # fmt: skip
-                        row["latent/none+filtered"] = figures(sol, timed)
+                        row["latent/none+filtered"] = figures(scene, sol, timed)
                 except (PlanningError, TrajectoryError) as exc:
                     row[key] = {"failed": str(exc)}
             planner.params = plan
@@ -135,7 +148,7 @@ def main(argv=None) -> int:
     for key in keys:
         ok = [r[key] for r in rows if key in r and "failed" not in r[key]]
         summary[key] = {"solved": len(ok), "queries": len(rows)}
-        for f in ("planning_s", "joint_length_rad", "duration_s", "peak_jerk", "rms_jerk"):
+        for f in FIELDS:
             vals = np.array([r[f] for r in ok])
             summary[key][f"{f}_median"] = float(np.median(vals)) if len(vals) else None
             summary[key][f"{f}_mean"] = float(np.mean(vals)) if len(vals) else None
@@ -149,7 +162,7 @@ def main(argv=None) -> int:
     ratios = {
         "ours_vs_rrtconnect": {
             f"{f}_{s.__name__}": paired(f, "latent/none", "rrtconnect/none", s)
-            for f in ("planning_s", "joint_length_rad", "duration_s", "peak_jerk")
+            for f in FIELDS[:-1]
             for s in (np.median, np.mean)
         },
         "jerk_vs_none": {
@@ -198,8 +211,8 @@ def main(argv=None) -> int:
         f"`plan`/`trajectory` params, in one process. Machine: {machine}. {args.note}",
         "",
         "| planner | solved | planning ms median / mean | joint length rad median "
-        "| duration s median | peak jerk median | RMS jerk median |",
-        "|---|---|---|---|---|---|---|",
+        "| flange length m median | duration s median | peak jerk median | RMS jerk median |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, s in summary.items():
 
@@ -210,7 +223,8 @@ def main(argv=None) -> int:
         lines.append(
             f"| {key} | {s['solved']} / {s['queries']} | {g('planning_s_median', 1e3)} / "
             f"{g('planning_s_mean', 1e3)} | {g('joint_length_rad_median', fmt='.2f')} | "
-            f"{g('duration_s_median', fmt='.2f')} | {g('peak_jerk_median', fmt='.0f')} | "
+            f"{g('flange_length_m_median', fmt='.2f')} | {g('duration_s_median', fmt='.2f')} | "
+            f"{g('peak_jerk_median', fmt='.0f')} | "
             f"{g('rms_jerk_median', fmt='.1f')} |"
         )
     lines += ["", f"Ratios on the {len(both)} queries every run solved:", ""]
