@@ -68,9 +68,12 @@ train-ddp: install
 	PYTHONPATH=src $(BIN)/torchrun $(TORCHRUN) pipeline/train.py $(VARIANT)
 	$(BIN)/dvc commit -f train@$(VARIANT)
 
-## make test: the test suite (tiny sizes, CPU)
+## make test [TEST_JOBS=2]: the test suite (tiny sizes, CPU) on TEST_JOBS pytest-xdist workers;
+## --dist loadgroup keeps the tests of one xdist_group (the tiny pipeline's) on one worker and
+## hands that group out first. TEST_JOBS=0: in this process, one test at a time
+TEST_JOBS ?= 2
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadgroup
 
 lint: install
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

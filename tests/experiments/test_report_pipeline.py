@@ -9,6 +9,11 @@ import pytest
 import yaml
 from conftest import BIN, copy_repo, run_in
 
+# `make test` runs the suite on two pytest-xdist workers (--dist loadgroup): the group keeps both
+# tests, and so the one expensive module fixture, on one worker, and as the largest work unit it
+# is handed out first, while the other worker takes the rest of the suite
+pytestmark = pytest.mark.xdist_group("tiny_pipeline")
+
 FIGURES = ("scene", "training", "table1_success", "table2_changes", "table3_times", "trajectory")
 
 #: What a profile run must leave byte for byte as it was in the checkout (and git status clean).
