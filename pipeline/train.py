@@ -5,12 +5,15 @@ One process, or data-parallel under `torchrun --nproc_per_node N pipeline/train.
 """
 
 import sys
+from pathlib import Path
 
 from latentcgan.config import ModelParams, TrainParams, load_section, load_variants
 from latentcgan.files import load_npz, write_metrics
 from latentcgan.learning.distributed import is_main_process
 from latentcgan.learning.train import train
 from latentcgan.world.dataset import load_dataset
+
+TARGETS = "data/path_targets.npz"
 
 if __name__ == "__main__":
     variant = sys.argv[1]
@@ -23,7 +26,10 @@ if __name__ == "__main__":
         out_model=f"models/{variant}/model.pt",
         log_dir=f"logs/train/{variant}",
         checkpoint=f"checkpoints/{variant}/resume.pt",
-        path_targets=load_npz("data/path_targets.npz"),
+        # only the path-distillation variants use the targets (train.lambda_path > 0; train()
+        # says so when they are missing); the others do not depend on that stage in dvc.yaml,
+        # so `dvc repro train` may run them before it
+        path_targets=load_npz(TARGETS) if Path(TARGETS).exists() else None,
         extensions=load_variants(),
     )
     if is_main_process():
