@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from latentcgan.config import find_checkout, planning_params
+from latentcgan.experiments.timing_race import flange_length
 from latentcgan.files import write_json, write_text
 from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
@@ -79,13 +80,12 @@ def off_grid_conditions(rng, n: int) -> list[Condition]:
 
 def figures(scene, sol, t=None) -> dict[str, float]:
     t = sol.trajectory if t is None else t
-    flange = scene.flange_position(np.asarray(sol.joint_path, dtype=float))
     a = np.asarray(t.acceleration)
     jerk = np.diff(a, axis=0) * t.sample_rate_hz if len(a) > 1 else np.zeros((1, 6))
     return {
         "planning_s": sol.planning_s,
         "joint_length_rad": joint_length(sol.joint_path),
-        "flange_length_m": float(np.linalg.norm(np.diff(flange, axis=0), axis=1).sum()),
+        "flange_length_m": flange_length(scene, np.asarray(sol.joint_path, dtype=float)),
         "duration_s": float(t.duration),
         "peak_jerk": smoothness(t)["peak_jerk_rad_s3"],
         "rms_jerk": float(np.sqrt((jerk**2).sum(axis=1).mean())),

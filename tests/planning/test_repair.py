@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from latentcgan.errors import InputError
+from latentcgan.experiments.timing_race import flange_length
 from latentcgan.planning.repair import (
     cag_repair,
     colliding_stretches,
@@ -121,10 +122,8 @@ def test_shortcut_pair_choices_each_give_a_free_shorter_path_and_a_bad_one_is_re
         assert np.array_equal(result.path[0], START) and np.array_equal(result.path[-1], GOAL)
         assert scene.path_is_free(result.path, max_step=0.01)
         assert result.length < joint_length(path)
-        p = scene.flange_position(result.path)
-        flange[pick] = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
-    before = np.linalg.norm(np.diff(scene.flange_position(path), axis=0), axis=1).sum()
-    assert max(flange.values()) < before
+        flange[pick] = flange_length(scene, result.path)
+    assert max(flange.values()) < flange_length(scene, path)
     with pytest.raises(InputError, match="shortcut pick 'nearest'"):
         shortcut_path(scene, path, pick="nearest")
 

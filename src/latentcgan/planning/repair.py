@@ -237,6 +237,12 @@ def plan_ompl(
 
 
 # ----------------------------------------------------------------------------------- CAG
+def _segment_steps(delta: np.ndarray, max_step: float) -> np.ndarray:
+    """Postures the dense check samples on each segment (T-1, 6) of a path: n = ceil(max_i
+    |b_i - a_i| / max_step), at least 1; the segment's last one is its end waypoint."""
+    return np.maximum(1, np.ceil(np.abs(delta).max(axis=1) / max_step).astype(int))
+
+
 def segment_collisions(
     scene: Scene, path: np.ndarray, max_step: float = 0.01
 ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -248,7 +254,7 @@ def segment_collisions(
     """
     path = np.atleast_2d(np.asarray(path, dtype=float))
     delta = np.diff(path, axis=0)  # (T-1, 6)
-    steps = np.maximum(1, np.ceil(np.abs(delta).max(axis=1) / max_step).astype(int))
+    steps = _segment_steps(delta, max_step)
     seg = np.repeat(np.arange(len(delta)), steps)  # segment of each interpolated posture
     offset = np.concatenate([[0], np.cumsum(steps)[:-1]])
     frac = (np.arange(len(seg)) - np.repeat(offset, steps) + 1) / np.repeat(steps, steps)
@@ -269,7 +275,7 @@ def dense_postures(path: np.ndarray, max_step: float = 0.01) -> np.ndarray:
     per segment, a + (k/n)(b - a), k = 1..n, n = ceil(max_i |b_i - a_i| / max_step)."""
     path = np.atleast_2d(np.asarray(path, dtype=float))
     delta = np.diff(path, axis=0)
-    steps = np.maximum(1, np.ceil(np.abs(delta).max(axis=1) / max_step).astype(int))
+    steps = _segment_steps(delta, max_step)
     seg = np.repeat(np.arange(len(delta)), steps)
     offset = np.concatenate([[0], np.cumsum(steps)[:-1]])
     frac = (np.arange(len(seg)) - np.repeat(offset, steps) + 1) / np.repeat(steps, steps)
@@ -291,11 +297,10 @@ def path_is_free_early(
     candidate about a third fewer checks). Returns ``(free, checks)``."""
     postures = dense_postures(path, max_step)
     if waypoints_free:
-        path = np.atleast_2d(np.asarray(path, dtype=float))
-        steps = np.maximum(1, np.ceil(np.abs(np.diff(path, axis=0)).max(axis=1) / max_step))
+        steps = _segment_steps(np.diff(np.atleast_2d(path), axis=0), max_step)
         inner = np.ones(len(postures), dtype=bool)
         inner[0] = False
-        inner[np.cumsum(steps).astype(int)] = False  # each segment's end: the next waypoint
+        inner[np.cumsum(steps)] = False  # each segment's end: the next waypoint
         postures = postures[inner]
         if not len(postures):
             return True, 0
@@ -660,25 +665,15 @@ def _dedupe(path: np.ndarray) -> np.ndarray:
     return path[keep]
 
 
-def _pick_pair(out, seg, cum, s12):
-    """The points at arc lengths s1 < s2 on the polyline ``out`` (segment norms ``seg``, their
-    cumulative sum ``cum``), with their segment indices; None when both lie on one segment."""
-    s1, s2 = s12
-    k1 = min(int(np.searchsorted(cum, s1, side="right")) - 1, len(seg) - 1)
-    k2 = min(int(np.searchsorted(cum, s2, side="right")) - 1, len(seg) - 1)
-    if k2 - k1 < 1:
-        return None
-    p1 = out[k1] + (s1 - cum[k1]) / max(seg[k1], 1e-12) * (out[k1 + 1] - out[k1])
-    p2 = out[k2] + (s2 - cum[k2]) / max(seg[k2], 1e-12) * (out[k2 + 1] - out[k2])
-    return k1, k2, p1, p2
-
-
-def _pick_best_pair(scene, out, seg, cum, rng, pairs, flange):
-    """Of ``pairs`` uniform random point pairs on ``out``, the one a shortcut would shorten most:
-    with ``flange`` None (``pick="joint"``), the path length between them minus their distance
-    (rad); else the same of the flange's path (``flange``: the vertices' flange positions, the
-    flange taken as linear between them) against the flange distance of the two points (m).
-    None when no pair lies on two segments."""
+def _pick_pair(scene, out, seg, cum, rng, pick, pairs, flange):
+    """A point pair on the polyline ``out`` (segment norms ``seg``, their cumulative sum
+    ``cum``) for a shortcut, as (k1, k2, p1, p2), the points' segment indices first; None when
+    no pair drawn lies on two segments. ``pick="uniform"``: one pair uniform in the length;
+    else, of ``pairs`` such pairs, the one a shortcut would shorten most: ``joint``, the path
+    length between them minus their distance (rad); ``flange``, the same of the flange's path
+    (``flange``: the vertices' flange positions, the flange taken as linear between them)
+    against the flange distance of the two points (m)."""
+    pairs = 1 if pick == "uniform" else pairs
     s12 = np.sort(rng.uniform(0.0, cum[-1], (pairs, 2)), axis=1)
     k = np.minimum(np.searchsorted(cum, s12, side="right") - 1, len(seg) - 1)  # (pairs, 2)
     ok = k[:, 1] > k[:, 0]
@@ -687,7 +682,9 @@ def _pick_best_pair(scene, out, seg, cum, rng, pairs, flange):
     s12, k = s12[ok], k[ok]
     frac = (s12 - cum[k]) / np.maximum(seg[k], 1e-12)  # (n, 2)
     p = out[k] + frac[..., None] * (out[k + 1] - out[k])  # (n, 2, 6)
-    if flange is None:
+    if pick == "uniform":
+        gain = np.zeros(1)
+    elif pick == "joint":
         gain = (s12[:, 1] - s12[:, 0]) - np.linalg.norm(p[:, 1] - p[:, 0], axis=1)
     else:
         fseg = np.linalg.norm(np.diff(flange, axis=0), axis=1)
@@ -786,10 +783,7 @@ def shortcut_path(
             break
         seg = np.linalg.norm(np.diff(out, axis=0), axis=1)
         cum = np.r_[0.0, np.cumsum(seg)]
-        if pick == "uniform":
-            picked = _pick_pair(out, seg, cum, np.sort(rng.uniform(0.0, cum[-1], 2)))
-        else:
-            picked = _pick_best_pair(scene, out, seg, cum, rng, pairs, flange)
+        picked = _pick_pair(scene, out, seg, cum, rng, pick, pairs, flange)
         if picked is None:
             continue
         k1, k2, p1, p2 = picked
