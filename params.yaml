@@ -207,7 +207,9 @@ trajectory:
   collision_step: 0.01
   limit_tolerance: 1.0e-06
   knot_step: 0.05
-  max_refinements: 8
+  # 16 (was 8): each curve fallback restarts the limits, so 8 ran out on curves that time
+  # after 9-13 (4 timing failures of the race); a path that itself grazes stops at once
+  max_refinements: 16
   clearance: 0.01
   smoothing: 2.0
   parametrizer: spline

@@ -471,7 +471,7 @@ class TrajectoryParams:
     """Relative tolerance on the sampled speed/acceleration limits (|q'| <= limit x (1 + tol))."""
     knot_step: float = 0.05
     """Largest joint step (rad) between spline knots; halved when the spline leaves the path."""
-    max_refinements: int = 8
+    max_refinements: int = 16
     """Re-timings / knot halvings before a path counts as impossible to time."""
     clearance: float = 0.01
     """Clearance margin (m): every sample keeps at least this distance to the shelf, the floor

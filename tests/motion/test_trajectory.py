@@ -125,3 +125,99 @@ def test_the_jerk_limited_timing_holds_the_limits_and_lowers_the_jerk(scene, rrt
     # the jerk's peak falls to a fraction, the motion lasts about as long as the optimal one
     assert smoothness(slow)["peak_jerk_rad_s3"] < 0.5 * smoothness(traj)["peak_jerk_rad_s3"]
     assert slow.duration < 1.2 * traj.duration + sum(widths)
+
+
+# RRT-Connect's path (seed 0, 1 cm clearance) for `latentcgan plan --planner rrtconnect` at
+# condition (0.66, 0.05, 0.52): its straight segment 4 -> 5 dips 2.5 µm into the clearance margin
+# between the postures its 0.01 rad check passed. No curve fallback could avoid that; the
+# refinements ended on a re-tightened limit ("joint 4 acceleration at 1.3276 x the limit"),
+# flagged no collision, and solve_query's CAG repair of the path never ran.
+GRAZING_CONDITION = (0.66, 0.05, 0.52)
+GRAZING_PATH = np.array(
+    [
+        [0.3778, -0.9062, 2.0065, -2.3903, 3.0265, -2.0827],
+        [-0.1354651939929336, -1.4597893135793116, 2.036540052173985, 0.7626901156182607,
+         -0.6835112695867632, -1.1896201295636768],
+        [-0.16773203244323076, -1.500932969833744, 2.0124710501981125, 0.8806805190566138,
+         -0.813341794089832, -1.1826627840974504],
+        [-0.23838729450761845, -1.5574454318356992, 1.9402238042313464, 1.0247564331129033,
+         -0.973161617407069, -1.1884224015908345],
+        [-0.8368522996471388, -1.3967427463787976, 1.4892667629533847, 0.374067893979424,
+         -0.9766055470314507, -0.8206678169851418],
+        [-1.0919086631229384, -1.1309848570691956, 1.3950712328101487, -0.37498829244086695,
+         -0.864065858743873, -0.5519281550476651],
+        [-1.2428, -0.9385, 1.3563, -0.9019, -0.7784, -0.3748],
+    ]
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def grazing_scene():
+    from latentcgan.world.scene import Condition, Scene
+
+    return Scene(Condition(*GRAZING_CONDITION))
+
+
+def test_a_path_that_grazes_the_margin_between_its_checks_is_flagged_for_repair(grazing_scene):
+    margin_view = grazing_scene.with_clearance(PARAMS.clearance)
+    assert margin_view.path_first_collision(GRAZING_PATH, PARAMS.collision_step) is None
+    assert margin_view.path_first_collision(GRAZING_PATH, PARAMS.collision_step / 5) is not None
+    with pytest.raises(TrajectoryError, match="joint path itself is not free") as info:
+        time_parameterise(grazing_scene, GRAZING_PATH, PARAMS)
+    assert info.value.samples is not None  # a collision: solve_query repairs the path
+
+
+def test_the_grazing_rrtconnect_query_is_repaired_and_timed(grazing_scene, monkeypatch):
+    import latentcgan.planning.repair as repair
+    from latentcgan.config import PlanParams
+    from latentcgan.motion.solve import solve_query
+
+    real, calls = repair.plan_ompl, []
+
+    def planned(*args, **kwargs):  # RRT-Connect's answer to the query; CAG's bridges are real
+        calls.append(args)
+        if len(calls) == 1:
+            return repair.OmplResult(GRAZING_PATH.copy(), 0.0, 0.0, 0, "rrtconnect", "fixed")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(repair, "plan_ompl", planned)
+    start, goal = GRAZING_PATH[0], GRAZING_PATH[-1]
+    params = dataclasses.replace(PARAMS, max_refinements=8)  # the budget the query failed with
+    sol = solve_query(
+        grazing_scene, start, goal, "rrtconnect", params=PlanParams(timeout_s=20.0),
+        trajectory_params=params,
+    )  # fmt: skip
+    assert "CAG on the timed curve" in sol.stages and sol.extra["retime_repairs"] == "1"
+    assert verify(grazing_scene, sol.trajectory, start, goal, PARAMS) == []
+    assert sol.trajectory.peak_acceleration_fraction <= 1 + PARAMS.limit_tolerance
+
+
+# the timing race's path for test query 686 (Ours, K = 1; condition (0.7, -0.075, 0.51), no
+# clearance margin): the spline collides where the polyline is free; PCHIP, const_accel and
+# denser knots free it, but each fallback re-tightens the limits from 1 and it times only at
+# refinement 9 (8 were allowed)
+FALLBACK_CONDITION = (0.7, -0.075, 0.51)
+FALLBACK_PATH = np.array(
+    [
+        [-0.504981, -0.84961, 1.767642, -3.027091, -0.79141, 0.235192],
+        [-1.134188, -1.061132, 1.83742, -2.452985, -0.4857, 0.479004],
+        [-1.202576, -1.065466, 1.788619, -2.427598, -0.432463, 0.613907],
+        [-1.241065, -1.053686, 1.718178, -2.44152, -0.38725, 0.772456],
+        [-1.272451, -1.027236, 1.60983, -2.486289, -0.332316, 0.999617],
+        [-1.312426, -0.972891, 1.4094, -2.584289, -0.240193, 1.408972],
+        [-1.385274, -0.849532, 0.970634, -2.811137, -0.046225, 2.296295],
+    ]
+)
+
+
+def test_a_curve_freed_only_by_the_last_fallbacks_times_within_the_budget(grazing_scene):
+    from latentcgan.world.scene import Condition
+
+    grazing_scene.set_condition(Condition(*FALLBACK_CONDITION))
+    try:
+        params = dataclasses.replace(PARAMS, clearance=0.0)
+        traj = time_parameterise(grazing_scene, FALLBACK_PATH, params)
+        assert verify(grazing_scene, traj, FALLBACK_PATH[0], FALLBACK_PATH[-1], params) == []
+        assert traj.refinements > 8 and traj.curve == "pchip"
+    finally:
+        grazing_scene.set_condition(Condition(*GRAZING_CONDITION))

@@ -25,6 +25,12 @@ are checked on the *samples*:
   and a PCHIP curve that still collides gets denser knots (halving the spacing pulls it onto
   the polyline) and is re-timed.
 
+- A collision where the path's own polyline is not free (checked finer, near the colliding
+  samples: an OMPL path runs along the clearance margin and may dip into it by micrometres
+  between the postures its 0.01 rad check passed) ends the refinements at once: no curve helps.
+  The :class:`TrajectoryError` then carries the samples, as does one after ``max_refinements``
+  when any attempt collided, so that ``solve_query`` repairs the path (CAG) and re-times it.
+
 A trajectory that still fails after ``max_refinements`` attempts raises :class:`TrajectoryError`;
 :func:`verify` is what exporters call before writing a file.
 """
@@ -46,6 +52,10 @@ logging.getLogger("toppra").setLevel(logging.WARNING)
 #: default) gives bang-bang joint accelerations, peak jerk ~4,000 rad/s^3. The limits are
 #: re-checked on the samples either way.
 PARAMETRIZERS = {"spline": "ParametrizeSpline", "const_accel": "ParametrizeConstAccel"}
+#: A timed curve that collides is first checked against the path's own polyline near the
+#: collision, every ``collision_step * GRAZE_STEP_FRACTION`` rad (finer than the 500 Hz samples,
+#: at most ``velocity_limit / sample_rate_hz`` ~ 0.006 rad apart, which the sample check sees).
+GRAZE_STEP_FRACTION = 0.1
 
 
 class TrajectoryError(RuntimeError):
@@ -392,13 +402,34 @@ def verify(
         problems.append("non-zero velocity at start or goal")
     if not check_collisions:
         return problems
-    # a collision on the clearance view: closer than the margin to shelf, floor or pedestal
-    margin = getattr(params, "clearance", 0.0)
-    k = scene.with_clearance(margin).path_first_collision(traj.position, params.collision_step)
+    k = _first_collision(scene, traj, params)
     if k is not None:
-        within = f" (or within the {margin * 1e3:g} mm clearance margin)" if margin > 0 else ""
-        problems.append(f"collision{within} near t = {traj.time[k]:.3f} s")
+        problems.append(_collision_problem(traj, k, params))
     return problems
+
+
+def _first_collision(scene: Scene, traj: Trajectory, params) -> int | None:
+    """:func:`verify`'s collision check: the first sample interval that collides on the
+    clearance view (closer than the margin to shelf, floor or pedestal), else None."""
+    margin = getattr(params, "clearance", 0.0)
+    return scene.with_clearance(margin).path_first_collision(traj.position, params.collision_step)
+
+
+def _collision_problem(traj: Trajectory, k: int, params) -> str:
+    margin = getattr(params, "clearance", 0.0)
+    within = f" (or within the {margin * 1e3:g} mm clearance margin)" if margin > 0 else ""
+    return f"collision{within} near t = {traj.time[k]:.3f} s"
+
+
+def _path_grazes(scene: Scene, path: np.ndarray, near: np.ndarray, radius: float, step: float):
+    """Whether the path's own polyline, checked every ``step`` rad, collides within ``radius``
+    (max joint difference) of any posture in ``near`` (N, 6): a graze between the postures the
+    planner's coarser check passed, which no curve through the path's knots can avoid."""
+    fine = densify(path, step)
+    close = np.zeros(len(fine), dtype=bool)
+    for q in near:
+        close |= np.abs(fine - q).max(axis=1) <= radius
+    return bool(close.any() and scene.collides(fine[close]).any())
 
 
 def _smoothed_knots(scene: Scene, path: np.ndarray, knot_step: float, params) -> np.ndarray:
@@ -451,6 +482,7 @@ def time_parameterise(
     parametrizer = params.parametrizer
     cache: dict = {}
     problems: list[str] = []
+    collided = None  # the samples of the last attempt that collided
     for attempt in range(params.max_refinements + 1):
         if jerk_filter_s:
             timed = _filtered(knots, vlim * scale_v, alim * scale_a, rate, curve,
@@ -484,9 +516,22 @@ def time_parameterise(
         # the collision check (most of the cost) only once the limits and ranges hold
         problems = verify(scene, traj, start, goal, params, check_collisions=False)
         if not problems:
-            problems = verify(scene, traj, start, goal, params)
-        if not problems:
-            return traj
+            hit = _first_collision(scene, traj, params)
+            if hit is None:
+                return traj
+            problems = [_collision_problem(traj, hit, params)]
+            collided = traj.position
+            near = q[hit : hit + 2]  # the colliding posture lies between these two samples
+            step = params.collision_step * GRAZE_STEP_FRACTION
+            if _path_grazes(scene, path, near, params.knot_step, step):
+                # the polyline itself is not free there (an OMPL path runs along the margin and
+                # dips into it between its 0.01 rad checks): no curve, parametrizer or knot
+                # spacing can help, only a repair of the path (solve_query's CAG on the samples)
+                raise TrajectoryError(
+                    f"{problems[0]}, where the joint path itself is not free between the "
+                    f"postures its {params.collision_step:g} rad check passed",
+                    samples=collided,
+                )
         # tighten the limits by the measured excess (limits hold only at TOPP-RA's grid points)
         v_ratio = np.max(np.abs(qd) / vlim)
         a_ratio = np.max(np.abs(qdd) / alim)
@@ -506,8 +551,13 @@ def time_parameterise(
             else:
                 knot_step /= 2.0  # pull the curve onto the (free) polyline
                 knots = densify(path, knot_step)
-    collided = any(p.startswith("collision") for p in problems)
+    # An attempt that collided flags the error as a collision even when the last one failed a
+    # limit (the fallbacks reset the limits, so the budget may end while they are re-tightened):
+    # the caller may repair the path then.
+    last_collided = any(p.startswith("collision") for p in problems)
+    earlier = "; an earlier attempt collided" if collided is not None and not last_collided else ""
     raise TrajectoryError(
-        f"no verified trajectory after {params.max_refinements} refinements: {'; '.join(problems)}",
-        samples=traj.position if collided else None,
+        f"no verified trajectory after {params.max_refinements} refinements: "
+        f"{'; '.join(problems)}{earlier}",
+        samples=collided,
     )
