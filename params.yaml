@@ -234,6 +234,9 @@ plan:
   repair_max_stretches: 2
   repair_max_span: 0.5
   repair_budget_s: 0.05
+  # the direct fallback's RRT-Connect path simplified by OMPL as the baseline's is (issue 23,
+  # session 10: our shortcut alone left those paths 1.16 x RRT-Connect's flange length)
+  direct_simplify: true
   # plan(objective=...) (issue 22): basis form + L-BFGS within a wall-clock budget per query
   optimize_form: basis
   optimize_bases: 8

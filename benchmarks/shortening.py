@@ -1,15 +1,16 @@
 """Shortening benchmark (issue 23): our dense-checked shortcut against OMPL's PathSimplifier on
-the latent planner's own paths, beside RRT-Connect (simplified), in one process.
-
-Run: ``.venv/bin/python benchmarks/shortening.py [--queries 20] [--budgets 0.01 0.03 0.1]``.
-Per test query (every ``--every``-th of data/queries.npz, the first ``--queries``) at the clearance
-margin of ``trajectory.clearance`` (what ``latentcgan plan`` keeps): the planner's path
-(``plan.variant``'s model, ``plan.shorten: none``), then each method and budget on that same
-path: its wall time, checks, joint-space length (rad), flange path length (m), TOPP-RA duration
-(s) and peak jerk (rad/s^3) under the ``trajectory`` params (``--picks``: the shortcut with each
-choice of point pairs; ``--budgets none``: no clock, every try done); RRT-Connect (OMPL,
-simplified, seeded) on the same query for reference. Medians over the queries and ratios to
-RRT-Connect; writes ``benchmarks/results/shortening.json``.
+the latent planner's own paths, beside RRT-Connect (simplified), in one process. Run:
+``.venv/bin/python benchmarks/shortening.py [--queries 20] [--budgets 0.01 0.03 0.1]``. Per test
+query (every ``--every``-th of data/queries.npz, the first ``--queries``) at the clearance margin
+of ``trajectory.clearance`` (what ``latentcgan plan`` keeps): the planner's path
+(``plan.variant``'s model, ``plan.shorten: none``), then each method and budget on that same path:
+its wall time, checks, joint-space length (rad), flange path length (m), TOPP-RA duration (s) and
+peak jerk (rad/s^3) under the ``trajectory`` params (``--picks``: the shortcut with each choice of
+point pairs; ``--tries``: with each number of random tries; ``--budgets none``: no clock, every try
+done); RRT-Connect (OMPL, simplified, seeded) on the same query for reference. ``--source
+rrtconnect-raw`` shortens RRT-Connect's unsimplified solution instead (what the planner's direct
+fallback hands the shortening). Medians over the queries and ratios to RRT-Connect; writes
+``benchmarks/results/shortening.json``.
 """
 
 from __future__ import annotations
@@ -67,6 +68,20 @@ def main() -> None:
         choices=["uniform", "joint", "flange"],
         help="the shortcut's choice of point pairs (repair.shortcut_path's pick)",
     )
+    parser.add_argument(
+        "--tries",
+        type=int,
+        nargs="+",
+        default=[16],
+        help="the shortcut's random tries (repair.shortcut_path's tries; each value a run)",
+    )
+    parser.add_argument(
+        "--source",
+        choices=["planner", "rrtconnect-raw"],
+        default="planner",
+        help="the paths to shorten: the latent planner's (plan.shorten none), or RRT-Connect's "
+        "unsimplified solution (what the planner's direct fallback hands the shortening)",
+    )
     parser.add_argument("--out", default="benchmarks/results/shortening.json")
     parser.add_argument("--note", default="", help="what else ran on the machine")
     args = parser.parse_args()
@@ -85,28 +100,45 @@ def main() -> None:
         base.set_condition(Condition(*map(float, queries.condition[q])))
         planner.set_condition(depth=depth[queries.condition_index[q]])
         start, goal = queries.start[q], queries.goal[q]
-        r = planner.plan(start, goal)
-        if not r.solved:
-            continue
-        row = {"query": int(q), "plan": {"status": r.status, "ms": 1e3 * r.seconds["total"]}}
-        none = timed(scene, r.path, traj_params)
+        if args.source == "planner":
+            r = planner.plan(start, goal)
+            if not r.solved:
+                continue
+            path, status, ms = r.path, r.status, 1e3 * r.seconds["total"]
+        else:
+            raw = plan_ompl(scene, start, goal, "rrtconnect", 5.0, 0, simplify=False)
+            if not raw.solved:
+                continue
+            path, status, ms = raw.path, raw.status, 1e3 * raw.time_s
+        row = {"query": int(q), "plan": {"status": status, "ms": ms}}
+        none = timed(scene, path, traj_params)
         row["none"] = {
             "ms": 0.0,
-            "length": joint_length(r.path),
-            "flange_m": flange_length(scene, r.path),
+            "length": joint_length(path),
+            "flange_m": flange_length(scene, path),
             **none,
         }
         runs = [
-            (f"{m}/{pick}" if m == "shortcut" and len(args.picks) > 1 else m, m, pick)
+            (
+                m
+                + (f"/{pick}" if m == "shortcut" and len(args.picks) > 1 else "")
+                + (f"/t{tries}" if m == "shortcut" and len(args.tries) > 1 else ""),
+                m,
+                pick,
+                tries,
+            )
             for m in args.methods
             for pick in (args.picks if m == "shortcut" else [None])
+            for tries in (args.tries if m == "shortcut" else [None])
         ]
-        for name, method, pick in runs:
+        for name, method, pick, tries in runs:
             for budget in args.budgets:
                 if pick is not None:
-                    s = shortcut_path(scene, r.path, planner.dense_max_step, budget, 0, pick=pick)
+                    s = shortcut_path(
+                        scene, path, planner.dense_max_step, budget, 0, tries=tries, pick=pick
+                    )
                 else:
-                    s = shorten_path(scene, r.path, method, planner.dense_max_step, budget, 0)
+                    s = shorten_path(scene, path, method, planner.dense_max_step, budget, 0)
                 assert scene.path_is_free(s.path, planner.dense_max_step)
                 row[f"{name}@{'none' if budget is None else f'{budget:g}'}"] = {
                     "ms": 1e3 * s.seconds,

@@ -563,6 +563,12 @@ class PlanParams:
     """``repair: auto``: colliding stretches spanning more than this together (rad, the largest
     joint move between each stretch's free ends, summed) -> direct RRT-Connect (measured: the
     flow's end stretches span 0.8-2 rad, where a bridge costs what start -> goal does)."""
+    direct_simplify: bool = True
+    """The direct start -> goal RRT-Connect of the repair gets OMPL's simplification, as the
+    RRT-Connect baseline does, before the whole path is shortened (issue 23, session 10: on
+    RRT-Connect's raw paths our shortcut reached flange 1.12 m with no clock where OMPL's
+    simplification gives 1.058, reports/shortening.md; in the race the direct fallback's paths
+    were 1.16 x RRT-Connect's). False: the raw path goes to the shortening alone (cheaper)."""
     repair_budget_s: float | None = 0.05
     """``repair: auto``: time CAG may spend on the stretches before the direct RRT-Connect (s;
     about one RRT-Connect solve here, so the worst case is the candidates + CAG's budget + one

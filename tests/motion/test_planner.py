@@ -223,11 +223,13 @@ def test_the_found_path_is_shortened_under_the_dense_check(model, scene):
     assert short.seconds["total"] >= short.seconds["shorten"]
 
 
+@pytest.mark.parametrize("simplify", [True, False])
 @pytest.mark.parametrize("policy", ["direct", "auto"])
-def test_the_repair_policy_starts_over_with_rrt_connect(scene, monkeypatch, policy):
+def test_the_repair_policy_starts_over_with_rrt_connect(scene, monkeypatch, policy, simplify):
     """The straight joint line through the shelf (joint-space planner, K = 1). ``repair:
-    direct``: no stretch is repaired, RRT-Connect plans start -> goal (unsimplified:
-    the shortening follows); ``auto`` with a zero CAG budget: the same after CAG gave up."""
+    direct``: no stretch is repaired, RRT-Connect plans start -> goal (simplified by OMPL as
+    the baseline is, then shortened; ``direct_simplify: false``: unsimplified, the shortening
+    alone); ``auto`` with a zero CAG budget: the same after CAG gave up."""
     scene.set_condition(CONDITION)
     calls = []
     real = repair.plan_ompl
@@ -237,11 +239,13 @@ def test_the_repair_policy_starts_over_with_rrt_connect(scene, monkeypatch, poli
         return real(scene_, a, b, *args, **kwargs)
 
     monkeypatch.setattr(repair, "plan_ompl", spy)
-    planner = planner_for(None, scene, 1, repair=policy, repair_budget_s=0.0)  # the joint line
+    planner = planner_for(  # the joint line
+        None, scene, 1, repair=policy, repair_budget_s=0.0, direct_simplify=simplify
+    )
     result = planner.plan(START, GOAL)
     assert not result.free_without_cag
     assert result.solved and result.status.startswith("direct RRT-Connect"), result.status
-    assert calls and calls[-1][0] and calls[-1][1]["simplify"] is False
+    assert calls and calls[-1][0] and calls[-1][1]["simplify"] is simplify
     assert all(not whole for whole, _ in calls[:-1])  # only stretches before the direct call
     assert scene.path_is_free(result.path, max_step=0.01)
 

@@ -492,10 +492,12 @@ class Planner:
 
     def _repair_options(self, shortened: bool) -> dict:
         """``cag_repair`` keywords of the repair policy (``params.repair``); ``shortened``: the
-        whole path is shortened afterwards, so CAG's window shortcut and the direct path's OMPL
-        simplification are skipped (the shortening does both, cheaper)."""
+        whole path is shortened afterwards, so CAG's window shortcut is skipped (the shortening
+        does it, cheaper), and the direct path's OMPL simplification too unless
+        ``params.direct_simplify`` (the default: our shortcut on RRT-Connect's raw path falls
+        short of OMPL's simplification)."""
         p = self.params
-        out = {"shortcut": not shortened, "direct_simplify": not shortened}
+        out = {"shortcut": not shortened, "direct_simplify": p.direct_simplify or not shortened}
         if p.repair == "auto":
             out.update(
                 max_stretches=p.repair_max_stretches,

@@ -672,7 +672,8 @@ def _pick_pair(scene, out, seg, cum, rng, pick, pairs, flange):
     else, of ``pairs`` such pairs, the one a shortcut would shorten most: ``joint``, the path
     length between them minus their distance (rad); ``flange``, the same of the flange's path
     (``flange``: the vertices' flange positions, the flange taken as linear between them)
-    against the flange distance of the two points (m)."""
+    against the flange distance of the two points (m); None also when none of them would
+    (gain <= 0: a straight joint motion can lengthen the flange's path)."""
     pairs = 1 if pick == "uniform" else pairs
     s12 = np.sort(rng.uniform(0.0, cum[-1], (pairs, 2)), axis=1)
     k = np.minimum(np.searchsorted(cum, s12, side="right") - 1, len(seg) - 1)  # (pairs, 2)
@@ -693,6 +694,8 @@ def _pick_pair(scene, out, seg, cum, rng, pick, pairs, flange):
         ends = scene.flange_position(p.reshape(-1, 6)).reshape(-1, 2, 3)
         gain = arc - np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
     i = int(np.argmax(gain))
+    if pick != "uniform" and not gain[i] > 0:  # no drawn pair would shorten it: no try
+        return None
     return int(k[i, 0]), int(k[i, 1]), p[i, 0], p[i, 1]
 
 
