@@ -82,6 +82,11 @@ def main() -> None:
         help="the paths to shorten: the latent planner's (plan.shorten none), or RRT-Connect's "
         "unsimplified solution (what the planner's direct fallback hands the shortening)",
     )
+    parser.add_argument(
+        "--only-repaired",
+        action="store_true",
+        help="with --source planner: only the queries whose path CAG made (no free candidate)",
+    )
     parser.add_argument("--out", default="benchmarks/results/shortening.json")
     parser.add_argument("--note", default="", help="what else ran on the machine")
     args = parser.parse_args()
@@ -102,7 +107,7 @@ def main() -> None:
         start, goal = queries.start[q], queries.goal[q]
         if args.source == "planner":
             r = planner.plan(start, goal)
-            if not r.solved:
+            if not r.solved or (args.only_repaired and r.status == "free"):
                 continue
             path, status, ms = r.path, r.status, 1e3 * r.seconds["total"]
         else:
