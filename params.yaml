@@ -88,6 +88,11 @@ train:
   validation_samples: 256
   checkpoint_every: 500
   quality_conditions: 110
+  # issue 24: keep the best snapshot by straight-line success on training conditions held out
+  # of the training data, checked every select_every steps (0: off; config.TrainParams)
+  select_every: 0
+  select_conditions: 48
+  select_queries: 3
   threads: 1
   device: cpu
 # Variants beyond the paper's three (issue 11; config.load_variants): overrides of `train` (and

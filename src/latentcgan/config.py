@@ -236,6 +236,17 @@ class TrainParams:
     """Steps between resume checkpoints (checkpoints/<variant>/resume.pt)."""
     quality_conditions: int = 110
     """Test conditions of the final quality figures in metrics/train/<variant>.json (0: skip)."""
+    select_every: int = 0
+    """Extension (issue 24): steps between best-snapshot selections (and one at the end); the
+    saved model.pt is the networks at the best straight-line success on ``select_conditions``
+    training conditions held out of the training data (ties: the earlier step). 0: off (nothing
+    held out, the run as without the key)."""
+    select_conditions: int = 48
+    """Training conditions held out for the selection when ``select_every`` > 0, evenly spaced
+    over the dataset's (of 138); they are left out of every batch and path-distillation target."""
+    select_queries: int = 3
+    """Straight-line queries per selection condition (distinct region pairs, 1-6; the line
+    success of learning/quality.py's (c) over all of them is the selection score)."""
     threads: int = 1
     """torch intra-op threads (two single-thread runs use 2 cores best)."""
     device: str = "cpu"
@@ -299,6 +310,19 @@ class TrainParams:
                 )
         if len(self.betas) != 2:
             raise InputError(f"params key train.betas: expected two numbers, got {self.betas}")
+        if self.select_every < 0:
+            raise InputError(
+                f"params key train.select_every: expected >= 0 (0: off), got {self.select_every}"
+            )
+        if self.select_conditions < 1:
+            raise InputError(
+                f"params key train.select_conditions: expected >= 1, got {self.select_conditions}"
+            )
+        if not 1 <= self.select_queries <= 6:
+            raise InputError(
+                "params key train.select_queries: expected 1-6 (one per region pair), "
+                f"got {self.select_queries}"
+            )
 
 
 @dataclass(frozen=True)

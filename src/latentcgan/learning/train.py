@@ -16,10 +16,17 @@ Outputs per variant: ``models/<variant>/model.pt`` (self-describing), DVCLive cu
 test conditions, timing). ``checkpoints/<variant>/resume.pt`` (weights, optimisers, RNG states)
 is written every ``checkpoint_every`` steps and deleted when the run completes; a rerun with the
 same params and data resumes from it.
+
+Best-snapshot selection (extension, issue 24; ``select_every`` > 0): ``select_conditions``
+training conditions are held out of the training data (:func:`hold_out`); every
+``select_every`` steps and at the end the straight-line success of ``select_queries`` queries on
+each of them (``learning/quality.py``'s (c)) is measured, and model.pt is the networks at the
+best score (ties: the earlier step). The in-training validation on test conditions only logs.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -55,6 +62,11 @@ VARIANTS = ("full", "no_map", "no_col")
 ENDPOINT_CLEARANCE = 0.05
 #: A free posture counts as "near a region" when its flange is within this of a region box (m).
 REGION_NEAR = 0.05
+#: Best-snapshot selection (issue 24): the TrainParams keys, the seed of its quality set (the
+#: validation's is 1, the final quality's 2) and its uniform z per query (figure (a), unused).
+SELECTION_KEYS = ("select_every", "select_conditions", "select_queries")
+SELECT_SEED = 3
+SELECT_SAMPLES = 8
 
 
 def variant_params(
@@ -94,7 +106,53 @@ def variant_model_params(
     )
 
 
+def recorded_params(params: TrainParams) -> dict:
+    """``params`` as model.pt, the DVCLive params and the resume fingerprint record them: without
+    the selection keys while selection is off, so that such a run writes the bytes it wrote
+    before those keys existed (issue 24)."""
+    out = to_dict(params)
+    if params.select_every == 0:
+        for key in SELECTION_KEYS:
+            del out[key]
+    return out
+
+
 # --------------------------------------------------------------------------------------- data
+def selection_conditions(condition_index: np.ndarray, params: TrainParams) -> np.ndarray:
+    """The grid indices of the training conditions held out for best-snapshot selection:
+    ``select_conditions`` of the dataset's ``condition_index`` columns, evenly spaced (first and
+    last included); empty while ``select_every`` is 0."""
+    if params.select_every == 0:
+        return np.zeros(0, dtype=np.int64)
+    n = len(condition_index)
+    if params.select_conditions >= n:
+        raise InputError(
+            f"params key train.select_conditions: expected fewer than the dataset's {n} "
+            f"training conditions (some must be left to train on), got {params.select_conditions}"
+        )
+    cols = np.linspace(0, n - 1, params.select_conditions).round().astype(int)  # distinct: n > k
+    return np.asarray(condition_index, dtype=np.int64)[cols]
+
+
+def hold_out(
+    dataset: Dataset, path_targets: dict | None, held: np.ndarray
+) -> tuple[Dataset, dict | None]:
+    """``dataset`` without the condition columns ``held`` (grid indices), and the path targets
+    (the arrays :func:`prepare_data` reads) without those on them: what training may see."""
+    keep = ~np.isin(dataset.condition_index, held)
+    kept = dataclasses.replace(
+        dataset,
+        shelf_collision=dataset.shelf_collision[:, keep],
+        clearance=dataset.clearance[:, keep],
+        condition_index=dataset.condition_index[keep],
+    )
+    if path_targets is None:
+        return kept, None
+    rows = ~np.isin(np.asarray(path_targets["condition_index"]), held)
+    keys = ("condition_index", "start", "goal", "targets")
+    return kept, {k: np.asarray(path_targets[k])[rows] for k in keys}
+
+
 @dataclass
 class TrainingData:
     """The dataset as tensors, with per-condition index pools (padded, with counts)."""
@@ -716,7 +774,9 @@ def train_step(
 
 # --------------------------------------------------------------------------------------- loop
 def _fingerprint(model_params: ModelParams, params: TrainParams, variant: str, data_fp: str) -> str:
-    text = json.dumps([to_dict(model_params), to_dict(params), variant, data_fp], sort_keys=True)
+    text = json.dumps(
+        [to_dict(model_params), recorded_params(params), variant, data_fp], sort_keys=True
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -746,22 +806,40 @@ def as_latent_model(
         state.encoder,
         state.discriminator,
         model_params,
-        train_params={**to_dict(params), "variant": variant},
+        train_params={**recorded_params(params), "variant": variant},
         step=state.step,
         variant=variant,
     )
 
 
+def _snapshot(state: TrainState, score: float) -> dict:
+    """The networks (copies of their state dicts), step, batch RNG and selection score now."""
+    return {
+        "step": state.step,
+        "score": score,
+        "rng": state.rng.get_state(),
+        "modules": {k: copy.deepcopy(m.state_dict()) for k, m in state.modules().items()},
+    }
+
+
 def _read_resume(checkpoint: Path, fp: str) -> dict | None:
-    """The saved train state when ``checkpoint`` is from these params and data; a checkpoint
-    from other params or data is deleted (start afresh)."""
+    """The saved checkpoint (``state``, and ``best``: the selection's snapshot so far, when
+    selecting) when ``checkpoint`` is from these params and data; a checkpoint from other params
+    or data is deleted (start afresh)."""
     if not checkpoint.is_file():
         return None
     saved = torch.load(checkpoint, map_location="cpu", weights_only=False)
     if saved.get("fingerprint") == fp:
-        return saved["state"]
+        return saved
     checkpoint.unlink()
     return None
+
+
+def _checkpoint_payload(fp: str, state: TrainState, best: dict | None) -> dict:
+    payload = {"fingerprint": fp, "state": state.state_dict()}
+    if best is not None:
+        payload["best"] = best
+    return payload
 
 
 def train(
@@ -783,6 +861,9 @@ def train(
     ``stop_after`` ends the run after that many steps *of this call* as if it were killed right
     after a checkpoint (tests of resume). ``path_targets``: the ``data/path_targets.npz`` arrays,
     used when ``lambda_path`` > 0. ``extensions``: params.yaml's ``variants`` section.
+    With ``select_every`` > 0 the selection's conditions are held out of both, model.pt is the
+    best snapshot, and the metrics add ``selected_step`` and ``select`` (its score; a resumed
+    run continues from the checkpoint's best snapshot).
     """
     torch.set_num_threads(params.threads)
     params = variant_params(params, variant, extensions)
@@ -791,8 +872,12 @@ def train(
     ctx = distributed.init(device)  # torchrun: this rank's device; else the identity
     device = ctx.device
     distributed.check_params(params, ctx)
+    params.validate()
     if params.lambda_path > 0 and path_targets is None:
         raise InputError("params key train.lambda_path > 0 needs data/path_targets.npz")
+    held = selection_conditions(dataset.condition_index, params)  # grid indices; () when off
+    if len(held):
+        dataset, path_targets = hold_out(dataset, path_targets, held)
     data = prepare_data(dataset, depth_table, path_targets if params.lambda_path > 0 else None)
     # the device is not part of the fingerprint: a run may resume on another device
     fp = _fingerprint(
@@ -803,9 +888,11 @@ def train(
         mod.to(device)  # in place: the optimisers keep their parameters
     checkpoint = Path(checkpoint)
     resumed_from = 0
+    best = None  # the selection's snapshot so far (see _snapshot)
     saved = ctx.broadcast(_read_resume(checkpoint, fp) if ctx.is_main else None)  # rank 0's
     if saved is not None:
-        state.load_state_dict(saved)  # Adam moves its state to the params' device
+        state.load_state_dict(saved["state"])  # Adam moves its state to the params' device
+        best = saved.get("best")
         resumed_from = state.step
     distributed.prepare(state.modules(), state.optimisers().values(), ctx)
     live = None
@@ -822,7 +909,9 @@ def train(
             live = None
     if live is not None:
         if not resumed_from:
-            live.log_params({"variant": variant, **to_dict(params), "model": to_dict(model_params)})
+            live.log_params(
+                {"variant": variant, **recorded_params(params), "model": to_dict(model_params)}
+            )
 
     test = conditions("test")
     val_items = [
@@ -837,6 +926,20 @@ def train(
         seed=1,
         scene=scene,
     )
+    select_set = None
+    if len(held) and ctx.is_main:
+        train_grid = {g.index: g for g in conditions("train")}
+        # each condition select_queries times in a row: quality.py's query i takes region pair
+        # i mod 6, so one condition's queries have distinct pairs
+        items = [train_grid[int(i)] for i in held for _ in range(params.select_queries)]
+        select_set = build_quality_set(
+            items,
+            depth_table[[g.index for g in items]],
+            SELECT_SAMPLES,
+            1,
+            seed=SELECT_SEED,
+            scene=scene,
+        )
     start = time.perf_counter()
     bar = tqdm(
         total=params.steps,
@@ -885,20 +988,38 @@ def train(
                     if k != "conditions":
                         live.log_metric(f"eval/{k}", v)
                 live.make_summary()
+        if select_set is not None and (step % params.select_every == 0 or step == params.steps):
+            quality = evaluate_quality(
+                as_latent_model(state, model_params, params, variant), select_set, scene
+            )
+            for mod in state.modules().values():
+                mod.train()
+            if best is None or quality["c/success"] > best["score"]:  # ties: the earlier step
+                best = _snapshot(state, quality["c/success"])
+            if live is not None:
+                live.step = step
+                live.log_metric("select/line_success", quality["c/success"])
+                live.log_metric("select/line_collision_free", quality["c/collision_free"])
+                live.log_metric("select/best_step", best["step"])
         if step % params.checkpoint_every == 0 and step < params.steps and ctx.is_main:
-            _save_torch(checkpoint, {"fingerprint": fp, "state": state.state_dict()})
+            _save_torch(checkpoint, _checkpoint_payload(fp, state, best))
         bar.update(1)
         if stop_at is not None and step >= stop_at and step < params.steps:
             if ctx.is_main:
-                _save_torch(checkpoint, {"fingerprint": fp, "state": state.state_dict()})
+                _save_torch(checkpoint, _checkpoint_payload(fp, state, best))
             bar.close()
             return {"interrupted_at": step}
     bar.close()
     if not ctx.is_main:
         return {"variant": variant, "steps": params.steps, "rank": ctx.rank}
     elapsed = time.perf_counter() - start
+    rng = state.rng.get_state()
+    if best is not None:  # model.pt is the best snapshot ("validation" stays the last step's)
+        for k, mod in state.modules().items():
+            mod.load_state_dict(best["modules"][k])
+        state.step, rng = best["step"], best["rng"]
     model = as_latent_model(state, model_params, params, variant)
-    save_model(out_model, model, extra={"rng": state.rng.get_state(), "fingerprint": fp})
+    save_model(out_model, model, extra={"rng": rng, "fingerprint": fp})
     metrics = {
         "variant": variant,
         "steps": params.steps,
@@ -907,6 +1028,14 @@ def train(
         "steps_per_second": (params.steps - resumed_from) / elapsed if elapsed > 0 else None,
         "validation": last_val,
     }
+    if best is not None:
+        metrics["selected_step"] = best["step"]
+        metrics["select"] = {
+            "line_success": best["score"],
+            "conditions": len(held),
+            "queries": len(held) * params.select_queries,
+            "condition_indices": [int(i) for i in held],
+        }
     n_q = min(params.quality_conditions, len(test))
     if n_q:
         items = test[:n_q]
