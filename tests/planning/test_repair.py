@@ -191,3 +191,35 @@ def test_corner_rounding_cuts_corners_where_free_and_stays_densely_free(scene):
     assert np.array_equal(kept, corner)
     cut, _ = round_corners(Pocket(), corner, 0.01, 1, cut=0.05)  # a smaller cut misses it
     assert len(cut) == 4 and not Pocket().collides(cut).any()
+
+
+def test_greedy_pass_pays_one_dense_check_per_hop_where_the_coarse_check_misleads(
+    scene, monkeypatch
+):
+    """The greedy pass's coarse search can pick a hop that collides densely (the coarse
+    postures miss a thin obstacle). A fake checker on a straight 40-waypoint path: motions of
+    up to 10 waypoints pass the coarse check, of up to 7 the dense one. Every hop of the result
+    must be densely free, and each is found by coarse searches with exactly one dense check
+    that passes (the accepted hop's): a dense binary search would pay a whole dense check for
+    every free probe."""
+    from latentcgan.planning import repair
+
+    path = np.zeros((40, 6))
+    path[:, 0] = np.linspace(0.0, 0.39, 40)
+    index = {round(float(q[0]) * 100): k for k, q in enumerate(path)}
+    dense_free = []
+
+    def motion_free(self, a, b, coarse_only=False):
+        i, j = index[round(float(a[0]) * 100)], index[round(float(b[0]) * 100)]
+        self.checks += 1
+        free = j - i <= (10 if coarse_only else 7)
+        if free and not coarse_only:
+            dense_free.append((i, j))
+        return free
+
+    monkeypatch.setattr(repair._Checker, "motion_free", motion_free)
+    out = shortcut_path(scene, path, budget_s=None, tries=0, rounds=0)
+    hops = [index[round(float(q[0]) * 100)] for q in out.path]
+    assert hops[0] == 0 and hops[-1] == 39
+    assert all(0 < b - a <= 7 for a, b in np.c_[hops[:-1], hops[1:]])  # each densely free
+    assert len(dense_free) == len(hops) - 1  # one passing dense check per hop

@@ -760,21 +760,19 @@ def shortcut_path(
             break
         # the farthest waypoint reachable by the coarse check (cheap), then that one hop
         # checked densely; where the dense check disagrees, the dense binary search below it
-        lo, hi = i + 1, n - 1  # path[i] -> path[lo] free (a segment of the input path)
-        while hi - lo > 1 and time.perf_counter() <= deadline:
-            mid = (lo + hi) // 2
-            if checker.motion_free(path[i], path[mid], coarse_only=True):
-                lo = mid
-            else:
-                hi = mid
-        if lo > i + 1 and not checker.motion_free(path[i], path[lo]):
-            lo, hi = i + 1, lo
+        lo, hi = i + 1, n - 1  # path[i] -> path[i + 1] free (a segment of the input path)
+        while True:
             while hi - lo > 1 and time.perf_counter() <= deadline:
                 mid = (lo + hi) // 2
-                if checker.motion_free(path[i], path[mid]):
+                if checker.motion_free(path[i], path[mid], coarse_only=True):
                     lo = mid
                 else:
                     hi = mid
+            if lo == i + 1 or checker.motion_free(path[i], path[lo]):
+                break
+            # the coarse pick collides densely: the coarse search again below it (a dense
+            # search there would pay a whole dense check for every free probe)
+            lo, hi = i + 1, lo
         cuts += lo - i > 1
         keep.append(lo)
         i = lo
