@@ -33,13 +33,17 @@ def _exp_show():
             "experiments": [
                 {"revs": [{"rev": "e" * 40, "name": "short", "data": files(exp, metrics)}]},
                 {"revs": [{"rev": "f" * 40, "name": "failed", "data": files(exp, {})}]},
+                {  # a running experiment: dvc shows the baseline's metrics in its workspace
+                    "revs": [{"rev": "a" * 40, "name": "running", "data": files(exp, metrics)}],
+                    "executor": {"state": "running", "name": "tempdir", "local": None},
+                },
             ],
         }
     ]
 
 
 def test_rows_from_exp_show_have_the_params_diff_and_the_figures():
-    (row,) = S.parse_exp_show(_exp_show())  # the failed run (no metrics) is skipped
+    (row,) = S.parse_exp_show(_exp_show())  # the failed (no metrics) and running are skipped
     assert row["name"] == "short" and row["baseline"] == "b" * 40 and row["source"] == "dvc exp"
     assert row["params"] == {"model.kind": "flow", "train.steps": 3000}  # threads ignored
     assert row["minutes"] == 10.0 and row["steps_per_second"] == 5.0

@@ -104,15 +104,22 @@ def variant_files(variant: str) -> tuple[str, str, str]:
     )
 
 
+#: Executor states of ``dvc exp show --json`` whose experiment has no results of its own yet.
+UNFINISHED = ("queued", "running")
+
+
 def parse_exp_show(entries: list[dict]) -> list[dict]:
     """Registry rows from ``dvc exp show --json`` output: one per experiment that has its
-    metrics (the baseline commits themselves and failed runs are skipped), each from the
+    metrics (the baseline commits themselves, failed runs and those still queued or running
+    are skipped), each from the
     metrics files of the variant it trained (:func:`experiment_variant`)."""
     rows = []
     for base in entries:
         base_data = base.get("data") or {}
         base_params = _flatten(_file(base_data, "params", "params.yaml"))
         for group in base.get("experiments") or []:
+            if (group.get("executor") or {}).get("state") in UNFINISHED:
+                continue  # its workspace shows the baseline's metrics until it commits
             for rev in group.get("revs") or []:
                 data = rev.get("data") or {}
                 variant = experiment_variant(data, base_data)
