@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 from latentcgan.config import find_checkout, planning_params
 from latentcgan.experiments.timing_race import flange_length
@@ -100,6 +101,13 @@ def main(argv=None) -> int:
     ap.add_argument("--note", default="", help="what else ran on the machine")
     ap.add_argument("--out", default="reports/offgrid_plan")
     ap.add_argument("--ablations", action="store_true", help="objective jerk's parts off, rows")
+    ap.add_argument(
+        "--plan-rows",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra latent/none rows, each with one plan key changed (VALUE in YAML)",
+    )
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     plan, traj = planning_params(find_checkout())
@@ -112,6 +120,13 @@ def main(argv=None) -> int:
     if args.ablations:
         runs += [(f"latent/{k}", "latent", "jerk", dataclasses.replace(plan, **v))
                  for k, v in ABLATIONS.items()]  # fmt: skip
+    for kv in args.plan_rows:
+        key, sep, value = kv.partition("=")
+        if not sep or key not in {f.name for f in dataclasses.fields(plan)}:
+            ap.error(f"--plan-rows {kv!r}: expected KEY=VALUE with KEY a plan params key")
+        changed = dataclasses.replace(plan, **{key: yaml.safe_load(value)})
+        changed.validate()
+        runs.append((f"latent/none:{kv}", "latent", "none", changed))
     keys = [k for k, *_ in runs] + (["latent/none+filtered"] if args.ablations else [])
     rows = []
     for condition in off_grid_conditions(rng, args.conditions):
