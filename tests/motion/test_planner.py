@@ -248,8 +248,6 @@ def test_the_repair_policy_starts_over_with_rrt_connect(scene, monkeypatch, poli
     assert calls and calls[-1][0] and calls[-1][1]["simplify"] is simplify
     assert all(not whole for whole, _ in calls[:-1])  # only stretches before the direct call
     assert scene.path_is_free(result.path, max_step=0.01)
-    # OMPL's simplified path is not shortened again; the raw one is
-    assert (result.seconds["shorten"] == 0.0) is simplify, result.seconds
 
 
 def test_degenerate_queries_stay_put_or_go_straight(model, scene):

@@ -462,17 +462,12 @@ class Planner:
             status, repaired, stretches = cag.status, cag.needed, cag.stretches
         seconds["cag"] = time.perf_counter() - t2
         t3 = time.perf_counter()
-        seconds["shorten"] = 0.0  # exactly 0 when not run (solve_query names the stage)
-        # a direct RRT-Connect path OMPL has simplified is not shortened again: on the 80 such
-        # paths of reports/shortening.md our shortcut left the paired flange, joint and
-        # duration ratios to RRT-Connect's at 1.000 and cost its whole budget (session 10)
-        simplified = status.startswith("direct") and self._repair_options(True)["direct_simplify"]
-        if path is not None and shorten != "none" and not simplified:
+        if path is not None and shorten != "none":
             short = shorten_path(
                 self.scene, path, shorten, self.dense_max_step, p.shorten_budget_s, seed
             )
             path, checks = short.path, checks + short.checks
-            seconds["shorten"] = time.perf_counter() - t3
+        seconds["shorten"] = time.perf_counter() - t3
         seconds["smooth"] = 0.0  # exactly 0 when not run (solve_query names the stage)
         if path is not None and objective == "jerk" and p.jerk_smoothing > 0:
             smooth = smooth_jerk(self.scene, path, p.jerk_smoothing, max_step=self.dense_max_step)
