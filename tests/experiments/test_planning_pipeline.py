@@ -76,7 +76,21 @@ def test_optimize_and_timing_stages(repo_copy):
     assert _messages(repo / "logs/episodes/timing.mcap") == 7 * 2 * n + n
     # issue 23: what the user gets, beside RRT-Connect's
     assert tim["overall"]["rrtconnect_solve"]["trials"] == 2 * n
-    assert tim["overall"]["ours"]["duration_s"]["n"] == n  # TOPP-RA on the first trial
+    # TOPP-RA on the first trial: each timed, or a timing failure because the path itself is
+    # not free between its 0.01 rad checks (time_parameterise stops at once; the race, unlike
+    # solve_query, does not repair it); any other failure is a bug
+    from latentcgan.recording.episodes import iter_episodes
+
+    firsts = [
+        ep["/timing/trial"]["detail"]
+        for ep in iter_episodes(repo / "logs/episodes/timing.mcap")
+        if "/timing/trial" in ep
+        and ep["/timing/trial"]["method"] == "ours"
+        and ep["/timing/trial"]["trial"] == 0
+    ]
+    failed = [d["timing_error"] for d in firsts if d.get("duration_s") is None]
+    assert len(firsts) == n and tim["overall"]["ours"]["duration_s"]["n"] == n - len(failed)
+    assert all("joint path itself is not free" in e for e in failed), failed
     assert tim["ratios_to_rrtconnect"]["ours"]["time_median"] > 0
     assert "What the user gets" in table3 and "RRT Connect, solve only" in table3
     # issue 12: K = 1 and K rows, the joint-space baseline, CAG never worse than RRT-Connect
