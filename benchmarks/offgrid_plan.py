@@ -57,14 +57,30 @@ ABLATIONS = {
 }
 
 
-#: Per-run figures: planning time, joint-space and flange path length, duration, jerk
+#: Per-run figures: planning time, joint-space length, flange path length along the waypoints
+#: and along the motion (each joint segment at 0.01 rad), the straight joint distance start ->
+#: goal, whether ``plan.detour_restart`` took RRT-Connect's path, duration, jerk
 FIELDS = (
     "planning_s",
     "joint_length_rad",
     "flange_length_m",
+    "flange_arc_m",
+    "straight_rad",
+    "detour_restarted",
     "duration_s",
     "peak_jerk",
     "rms_jerk",
+)
+
+
+#: The figures given as ratios to RRT-Connect's
+RATIO_FIELDS = (
+    "planning_s",
+    "joint_length_rad",
+    "flange_length_m",
+    "flange_arc_m",
+    "duration_s",
+    "peak_jerk",
 )
 
 
@@ -87,6 +103,9 @@ def figures(scene, sol, t=None) -> dict[str, float]:
         "planning_s": sol.planning_s,
         "joint_length_rad": joint_length(sol.joint_path),
         "flange_length_m": flange_length(scene, np.asarray(sol.joint_path, dtype=float)),
+        "flange_arc_m": flange_length(scene, np.asarray(sol.joint_path, dtype=float), 0.01),
+        "straight_rad": float(np.linalg.norm(sol.joint_path[-1] - sol.joint_path[0])),
+        "detour_restarted": float(any("after a detour" in s for s in sol.stages)),
         "duration_s": float(t.duration),
         "peak_jerk": smoothness(t)["peak_jerk_rad_s3"],
         "rms_jerk": float(np.sqrt((jerk**2).sum(axis=1).mean())),
@@ -175,11 +194,14 @@ def main(argv=None) -> int:
         return float(stat(x) / stat(y)) if len(both) else None
 
     ratios = {
-        "ours_vs_rrtconnect": {
-            f"{f}_{s.__name__}": paired(f, "latent/none", "rrtconnect/none", s)
-            for f in FIELDS[:-1]
+        f"{'ours' if key == 'latent/none' else key}_vs_rrtconnect": {
+            f"{f}_{s.__name__}": paired(f, key, "rrtconnect/none", s)
+            for f in RATIO_FIELDS
             for s in (np.median, np.mean)
-        },
+        }
+        for key in keys
+        if key == "latent/none" or key.startswith("latent/none:")
+    } | {
         "jerk_vs_none": {
             "added_planning_ms_median": float(
                 np.median(
@@ -226,8 +248,9 @@ def main(argv=None) -> int:
         f"`plan`/`trajectory` params, in one process. Machine: {machine}. {args.note}",
         "",
         "| planner | solved | planning ms median / mean | joint length rad median "
-        "| flange length m median | duration s median | peak jerk median | RMS jerk median |",
-        "|---|---|---|---|---|---|---|---|",
+        "| flange length m median (along the motion) | duration s median | peak jerk median "
+        "| RMS jerk median | detours restarted |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for key, s in summary.items():
 
@@ -238,9 +261,10 @@ def main(argv=None) -> int:
         lines.append(
             f"| {key} | {s['solved']} / {s['queries']} | {g('planning_s_median', 1e3)} / "
             f"{g('planning_s_mean', 1e3)} | {g('joint_length_rad_median', fmt='.2f')} | "
-            f"{g('flange_length_m_median', fmt='.2f')} | {g('duration_s_median', fmt='.2f')} | "
-            f"{g('peak_jerk_median', fmt='.0f')} | "
-            f"{g('rms_jerk_median', fmt='.1f')} |"
+            f"{g('flange_length_m_median', fmt='.2f')} ({g('flange_arc_m_median', fmt='.2f')}) "
+            f"| {g('duration_s_median', fmt='.2f')} | {g('peak_jerk_median', fmt='.0f')} | "
+            f"{g('rms_jerk_median', fmt='.1f')} | "
+            f"{g('detour_restarted_mean', s['solved'], fmt='.0f')} |"
         )
     lines += ["", f"Ratios on the {len(both)} queries every run solved:", ""]
     for group, vals in ratios.items():

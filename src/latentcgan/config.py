@@ -247,6 +247,12 @@ class TrainParams:
     select_queries: int = 3
     """Straight-line queries per selection condition (distinct region pairs, 1-6; the line
     success of learning/quality.py's (c) over all of them is the selection score)."""
+    select_metric: str = "line"
+    """The selection score: ``line``, learning/quality.py's (c) (the line free at its 200
+    waypoints, both ends within 5 cm); ``dense``, the same line also free at every posture of
+    the dense check (no joint moving more than 0.01 rad between checked postures: the
+    planner's own verdict; issue 24, session 11: the snapshot ``line`` picked at step 1500 had
+    its K = 16 candidates less often densely free, 57.6 against 84.8 %)."""
     threads: int = 1
     """torch intra-op threads (two single-thread runs use 2 cores best)."""
     device: str = "cpu"
@@ -317,6 +323,10 @@ class TrainParams:
         if self.select_conditions < 1:
             raise InputError(
                 f"params key train.select_conditions: expected >= 1, got {self.select_conditions}"
+            )
+        if self.select_metric not in ("line", "dense"):
+            raise InputError(
+                f"params key train.select_metric={self.select_metric!r}: expected line or dense"
             )
         if not 1 <= self.select_queries <= 6:
             raise InputError(
@@ -567,6 +577,13 @@ class PlanParams:
     """Candidates free at their coarse waypoints that G generates in full and the dense check
     tries, best ranked first (one G call per 4); when none of them is free, the query goes to
     the repair (measured, issue 23: a free candidate, when any, was the first or second)."""
+    candidate_rank: str = "joint"
+    """Objective None: how the candidates free at their coarse waypoints are ranked, on those
+    waypoints: ``joint`` (joint-space length) or ``flange`` (the flange's path length along
+    them, one forward kinematics per waypoint). Issue 23, session 11, 36 off-grid queries
+    (``benchmarks/offgrid_plan.py --conditions 6 --seed 13 --plan-rows candidate_rank=flange``):
+    ``flange`` gave joint length 0.998 x RRT-Connect's (``joint``: 0.897), duration 0.99 (0.90)
+    and no shorter flange path (1.05 against 1.02): not the default."""
     shorten: str = "shortcut"
     """How the found path is shortened (objective none or ``length`` only; issue 23):
     ``shortcut`` (ours: greedy farthest reach + random shortcuts, densely checked), ``ompl``
@@ -593,6 +610,24 @@ class PlanParams:
     RRT-Connect's raw paths our shortcut reached flange 1.12 m with no clock where OMPL's
     simplification gives 1.058, reports/shortening.md; in the race the direct fallback's paths
     were 1.16 x RRT-Connect's). False: the raw path goes to the shortening alone (cheaper)."""
+    shorten_direct: bool = False
+    """Shorten (``plan.shorten``) a direct RRT-Connect path that OMPL has simplified too
+    (``direct_simplify``). False (issue 23, session 11): it goes out as OMPL simplified it, as
+    the RRT-Connect baseline's does (measured in session 10: our shortcut after OMPL's left
+    every paired length ratio at 1.000 on 80 such paths and cost its 25 ms budget)."""
+    detour_restart: float = 0.0
+    """A final path (objective none, ``length``, ``jerk``: the shortened ones) whose joint-space
+    length is more than this times the straight joint distance start -> goal is raced against a
+    direct start -> goal RRT-Connect (seeded, simplified, within ``detour_budget_s``), and the
+    one shorter in joint space is kept (issue 23: off-grid, some free candidates are detours no
+    shortcut straightens). 0: off (the default). Issue 23, session 11, 24 + 36 off-grid queries
+    at seeds 11 and 13 (``benchmarks/offgrid_plan.py --plan-rows detour_restart=...``): at 1.5
+    the flange length fell from 0.97 / 0.96 to 0.92 / 0.90 of RRT-Connect's (ratio of medians),
+    the duration did not change, but the mean planning time rose from 0.62 / 0.57 to 0.76 /
+    0.86 of RRT-Connect's (target 0.75): most paths that long are not detours RRT-Connect
+    beats; at 2.0 nothing was restarted on those sets."""
+    detour_budget_s: float = 0.5
+    """Time cap (s) of that RRT-Connect call; when it finds nothing in time the path is kept."""
     repair_budget_s: float | None = 0.05
     """``repair: auto``: time CAG may spend on the stretches before the direct RRT-Connect (s;
     about one RRT-Connect solve here, so the worst case is the candidates + CAG's budget + one
@@ -659,6 +694,10 @@ class PlanParams:
             raise InputError(
                 f"params key plan.dense_candidates={self.dense_candidates}: expected >= 1"
             )
+        if self.candidate_rank not in ("joint", "flange"):
+            raise InputError(
+                f"params key plan.candidate_rank={self.candidate_rank!r}: expected joint or flange"
+            )
         if self.shorten not in ("shortcut", "ompl", "none"):
             raise InputError(
                 f"params key plan.shorten={self.shorten!r}: expected shortcut, ompl or none"
@@ -669,6 +708,15 @@ class PlanParams:
             )
         if any(b is not None and not b >= 0 for b in (self.shorten_budget_s, self.repair_budget_s)):
             raise InputError("params keys plan.shorten_budget_s, repair_budget_s: expected >= 0")
+        if not (self.detour_restart == 0 or self.detour_restart >= 1.0):
+            raise InputError(
+                f"params key plan.detour_restart={self.detour_restart}: expected 0 (off) or a "
+                "ratio >= 1 (a path is never shorter than the straight joint distance)"
+            )
+        if not self.detour_budget_s > 0:
+            raise InputError(
+                f"params key plan.detour_budget_s={self.detour_budget_s}: expected > 0 s"
+            )
         if self.repair_max_stretches < 0 or not self.repair_max_span >= 0:
             raise InputError(
                 "params keys plan.repair_max_stretches, repair_max_span: expected >= 0"

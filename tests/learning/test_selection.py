@@ -15,6 +15,7 @@ from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
 from latentcgan.learning.quality import build_quality_set, evaluate_quality
 from latentcgan.world.conditions import conditions
+from latentcgan.world.regions import REGIONS
 from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene
 
 MODEL, PARAMS = tiny_train_params()
@@ -104,6 +105,35 @@ def test_saved_model_is_the_snapshot_at_the_selected_step(tiny_data, tmp_path):
     assert evaluate_quality(model, qset, Scene())["c/success"] == out["select"]["line_success"]
 
 
+def test_dense_selection_scores_the_planners_verdict(tiny_data, tmp_path):
+    """``select_metric: dense``: the score is the line's success with the line also densely
+    free (never above the line success at the same step), the saved model's on the held-out
+    conditions, and the selected step is the first of the best score."""
+    ds, depth = tiny_data
+    params = dataclasses.replace(SELECT, select_metric="dense")
+    out, d = _train(tiny_data, tmp_path, "dense", params)
+    plots = d / "live/plots/metrics/select"
+
+    def curve(name):
+        head, *rows = (plots / f"{name}.tsv").read_text().splitlines()
+        return np.array([[float(x) for x in r.split("\t")] for r in rows]).T
+
+    steps, dense = curve("dense_success")
+    _, line = curve("line_success")
+    assert steps.tolist() == [2, 4, 6, 8] and np.all(dense <= line)
+    assert out["select"]["metric"] == "dense" and out["select"]["dense_success"] == dense.max()
+    assert out["selected_step"] == steps[np.argmax(dense)]
+    model = load_model(d / "model.pt")
+    grid = {g.index: g for g in conditions("train")}
+    items = [grid[i] for i in out["select"]["condition_indices"] for _ in range(2)]
+    qset = build_quality_set(
+        items, depth[[g.index for g in items]], T.SELECT_SAMPLES, 1, seed=T.SELECT_SEED
+    )
+    got = evaluate_quality(model, qset, Scene(), dense_step=T.SELECT_DENSE_STEP)
+    assert got["c/dense_success"] == out["select"]["dense_success"]
+    assert got["c/dense_success"] <= got["c/success"]
+
+
 def test_resumed_selecting_run_keeps_the_best_snapshot_so_far(tiny_data, tmp_path):
     whole, a = _train(tiny_data, tmp_path, "whole")
     part, b = _train(tiny_data, tmp_path, "parts", stop_after=3)
@@ -123,7 +153,13 @@ def test_selection_off_records_no_selection_keys():
 
 @pytest.mark.parametrize(
     "key, value",
-    [("select_every", -1), ("select_conditions", 0), ("select_queries", 0), ("select_queries", 7)],
+    [
+        ("select_every", -1),
+        ("select_conditions", 0),
+        ("select_queries", 0),
+        ("select_queries", 7),
+        ("select_metric", "planner"),
+    ],
 )
 def test_bad_selection_values_are_refused(key, value):
     with pytest.raises(InputError, match=f"train.{key}"):
@@ -150,3 +186,40 @@ def test_a_variant_may_turn_selection_on(tmp_path):
     path.write_text(yaml.safe_dump(raw))
     with pytest.raises(InputError, match="select_conditions"):
         load_variants(path)
+
+
+class _JointSpace:
+    """G = E = identity on scaled joints: the latent line is the straight joint line."""
+
+    @staticmethod
+    def encode(theta, depth):
+        from latentcgan.world.scene import scale_joints
+
+        return scale_joints(np.asarray(theta))
+
+    @staticmethod
+    def generate(z, depth):
+        from latentcgan.world.scene import unscale_joints
+
+        return unscale_joints(np.asarray(z))
+
+
+def test_dense_success_is_the_line_success_with_the_dense_verdict(tiny_data, monkeypatch):
+    """``evaluate_quality(dense_step=...)``: a success also needs the dense check to pass; a
+    dense check that always passes gives (c)'s success, one that always fails gives 0."""
+    _, depth = tiny_data
+    train = conditions("train")
+    items = [train[i] for i in range(0, 60, 5)]
+    qset = build_quality_set(items, depth[[g.index for g in items]], 8, 2, seed=0)
+    # lines between the two postures of one region (short, mostly free), region by region
+    pick = np.arange(len(items)) % len(REGIONS) * 2
+    qset = dataclasses.replace(qset, query=np.stack([pick, pick + 1], axis=1))
+    scene = Scene()
+    plain = evaluate_quality(_JointSpace, qset, scene)
+    assert "c/dense_success" not in plain and plain["c/success"] > 0
+    real = evaluate_quality(_JointSpace, qset, scene, dense_step=0.01)
+    assert 0 <= real["c/dense_success"] <= real["c/success"] == plain["c/success"]
+    monkeypatch.setattr(Scene, "path_first_collision", lambda self, path, step=0.01: None)
+    assert evaluate_quality(_JointSpace, qset, scene, 0.01)["c/dense_success"] == plain["c/success"]
+    monkeypatch.setattr(Scene, "path_first_collision", lambda self, path, step=0.01: 0)
+    assert evaluate_quality(_JointSpace, qset, scene, 0.01)["c/dense_success"] == 0

@@ -3,13 +3,17 @@ cheap-first check, K = 1 as before, the CAG fallback, and the three-line Python 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
 import latentcgan
 from latentcgan.config import ModelParams, PlanParams
+from latentcgan.errors import InputError
 from latentcgan.learning.models import build_model
+from latentcgan.motion import planner as planner_module
 from latentcgan.motion.planner import Planner
 from latentcgan.planning import repair
 from latentcgan.planning.latent import (
@@ -228,7 +232,7 @@ def test_the_found_path_is_shortened_under_the_dense_check(model, scene):
 def test_the_repair_policy_starts_over_with_rrt_connect(scene, monkeypatch, policy, simplify):
     """The straight joint line through the shelf (joint-space planner, K = 1). ``repair:
     direct``: no stretch is repaired, RRT-Connect plans start -> goal (simplified by OMPL as
-    the baseline is, then shortened; ``direct_simplify: false``: unsimplified, the shortening
+    the baseline is, not shortened again; ``direct_simplify: false``: unsimplified, the shortening
     alone); ``auto`` with a zero CAG budget: the same after CAG gave up."""
     scene.set_condition(CONDITION)
     calls = []
@@ -248,6 +252,88 @@ def test_the_repair_policy_starts_over_with_rrt_connect(scene, monkeypatch, poli
     assert calls and calls[-1][0] and calls[-1][1]["simplify"] is simplify
     assert all(not whole for whole, _ in calls[:-1])  # only stretches before the direct call
     assert scene.path_is_free(result.path, max_step=0.01)
+
+
+def test_a_direct_path_simplified_by_ompl_is_not_shortened_again(scene, monkeypatch):
+    """``repair: direct`` with ``direct_simplify``: the path goes out as OMPL simplified it
+    (``shorten_direct: false``, the default); ``shorten_direct: true`` or an unsimplified
+    direct path: our shortening runs on it."""
+    scene.set_condition(CONDITION)
+    calls = []
+    real = planner_module.shorten_path
+
+    def spy(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(planner_module, "shorten_path", spy)
+    for simplify, again, runs in ((True, False, 0), (True, True, 1), (False, False, 1)):
+        calls.clear()
+        result = planner_for(
+            None, scene, 1, repair="direct", direct_simplify=simplify, shorten_direct=again
+        ).plan(START, GOAL)
+        assert result.solved and result.status.startswith("direct RRT-Connect"), result.status
+        assert len(calls) == runs, (simplify, again)
+        assert scene.path_is_free(result.path, max_step=0.01)
+
+
+@pytest.mark.parametrize(
+    "start, goal, expected", [(START2, GOAL2, "kept"), (GOAL2, START2, "restarted")]
+)
+def test_a_detour_is_raced_against_a_direct_rrt_connect(scene, monkeypatch, start, goal, expected):
+    """``plan.detour_restart``: a final path longer than that times the straight joint distance
+    gets a direct start -> goal RRT-Connect (simplified, within ``detour_budget_s``); the shorter
+    in joint space is kept, densely free, with the exact ends (here ours one way, RRT-Connect's
+    the other way). Off (0) or a ratio the path stays under: no such call. An RRT-Connect path
+    longer than ours: ours is kept."""
+    scene.set_condition(CONDITION)
+    calls, forced = [], {}
+    real = planner_module.plan_ompl
+
+    def spy(scene_, a, b, *args, **kwargs):
+        out = real(scene_, a, b, *args, **kwargs)
+        if forced.get("longer") is not None:  # a longer free path than the planner's
+            out = dataclasses.replace(out, path=forced["longer"])
+        calls.append(((a, b, args, kwargs), out))
+        return out
+
+    monkeypatch.setattr(planner_module, "plan_ompl", spy)
+
+    def plan(**params):
+        calls.clear()
+        planner = planner_for(None, scene, 4, shorten_budget_s=None, **params)  # no clock
+        return planner.plan(start, goal)
+
+    plain = plan()
+    assert plain.solved and plain.free_without_cag and not calls and plain.detour == ""
+    ratio = repair.joint_length(plain.path) / np.linalg.norm(goal - start)
+    assert ratio > 1.0
+    assert plan(detour_restart=ratio * 1.01).detour == "" and not calls  # under the ratio
+    raced = plan(detour_restart=1.0, detour_budget_s=2.0)
+    assert len(calls) == 1
+    (a, b, args, kwargs), theirs = calls[0]
+    assert np.array_equal(a, start) and np.array_equal(b, goal)
+    assert args[:2] == ("rrtconnect", 2.0) and kwargs["simplify"] is True
+    assert raced.detour == expected and raced.free_without_cag
+    assert scene.path_is_free(raced.path, max_step=0.01)
+    assert np.array_equal(raced.path[0], start) and np.array_equal(raced.path[-1], goal)
+    mine, other = repair.joint_length(plain.path), repair.joint_length(theirs.path)
+    assert repair.joint_length(raced.path) == pytest.approx(min(mine, other))
+    if expected == "restarted":
+        assert np.array_equal(raced.path, theirs.path) and not raced.repaired
+        assert raced.status.startswith("direct RRT-Connect after a detour (free:")
+    else:
+        assert np.array_equal(raced.path, plain.path) and raced.status == "free"
+    forced["longer"] = np.concatenate([plain.path, plain.path[::-1][1:], plain.path[1:]])
+    kept = plan(detour_restart=1.0, detour_budget_s=2.0)
+    assert len(calls) == 1 and kept.detour == "kept" and np.array_equal(kept.path, plain.path)
+
+
+def test_detour_params_are_checked():
+    with pytest.raises(InputError, match="detour_restart=0.5"):
+        PlanParams(detour_restart=0.5).validate()
+    with pytest.raises(InputError, match="detour_budget_s=0"):
+        PlanParams(detour_budget_s=0.0).validate()
 
 
 def test_degenerate_queries_stay_put_or_go_straight(model, scene):
@@ -307,3 +393,36 @@ def test_planner_load_takes_the_checkouts_params_and_variant(model, tmp_path, mo
     assert outside.scene.clearance_margin == TrajectoryParams().clearance
     with pytest.raises(InputError, match=r"pass a path .*the shipped weights are in"):
         Planner.load()
+
+
+@pytest.mark.parametrize("rank", ["joint", "flange"])
+def test_candidates_free_at_their_coarse_waypoints_are_ranked_by_joint_or_flange_length(
+    scene, rank
+):
+    """``plan.candidate_rank``: the first candidate the dense check tries is, of those free at
+    the first round's waypoints, the shortest in joint space along them, or with ``flange`` the
+    one whose flange path along them is shortest (on this query the two differ)."""
+    scene.set_condition(CONDITION)
+    planner = planner_for(None, scene, 16, candidate_rank=rank)  # the joint-space curves
+    prop = planner.propose(START2, GOAL2)
+    t = prop.latent.shape[1]
+    coarse = np.unique(np.r_[np.arange(0, t, planner.stride), t - 1])
+    head = np.zeros(len(coarse), dtype=bool)
+    head[::4] = head[-1] = True
+    first = planner.generate(prop.latent[:, coarse[head]])
+    alive = np.flatnonzero(~scene.collides(first.reshape(-1, 6)).reshape(16, -1).any(axis=1))
+    assert len(alive) > 1
+    joint = repair.joint_length
+    lengths = {
+        "joint": np.array([joint(first[c]) for c in alive]),
+        "flange": np.array(
+            [
+                np.linalg.norm(np.diff(scene.flange_position(first[c]), axis=0), axis=1).sum()
+                for c in alive
+            ]  # fmt: skip
+        ),
+    }
+    assert alive[np.argmin(lengths["joint"])] != alive[np.argmin(lengths["flange"])]
+    ranked = prop.order[: len(alive)]
+    assert sorted(ranked) == sorted(alive)
+    assert np.all(np.diff(lengths[rank][np.searchsorted(alive, ranked)]) >= 0)

@@ -55,7 +55,7 @@ from latentcgan.config import PlanParams, TimingParams, TrajectoryParams
 from latentcgan.hardware import resolve_device
 from latentcgan.motion.planner import Planner
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
-from latentcgan.planning.repair import joint_length, plan_ompl, warm_up_ompl
+from latentcgan.planning.repair import dense_postures, joint_length, plan_ompl, warm_up_ompl
 from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType
 from latentcgan.world.queries import Queries
 from latentcgan.world.scene import Condition, Scene
@@ -179,9 +179,16 @@ def select_queries(queries: Queries, per_pair: int | None) -> np.ndarray:
     return np.array(chosen, dtype=int)
 
 
-def flange_length(scene: Scene, path: np.ndarray) -> float:
-    """Flange path length (m) along the waypoints of a joint path."""
-    p = scene.flange_position(np.atleast_2d(path))
+def flange_length(scene: Scene, path: np.ndarray, max_step: float | None = None) -> float:
+    """Flange path length (m) of a joint path: along its waypoints (``max_step=None``: the
+    chords between the vertices' flange positions), or along the motion the robot makes, each
+    straight joint segment subdivided so that no joint moves more than ``max_step`` rad (the
+    dense check's postures: a straight joint motion bends the flange's path, so the chords
+    undercount it, the more the sparser the path)."""
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    if max_step is not None:
+        path = dense_postures(path, max_step)
+    p = scene.flange_position(path)
     return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
 
 
@@ -283,7 +290,8 @@ class LatentTimer:
                 "check_s": sec["check"],
                 "cag_s": sec["cag"],
                 "shorten_s": sec.get("shorten", 0.0),
-                "cag_needed": r.status != "free",
+                "cag_needed": r.repaired,  # CAG repaired it (or started over directly)
+                "detour": r.detour,
                 "candidate": r.candidate,
                 "stretches": r.stretches,
                 "status": r.status,
@@ -518,7 +526,13 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
         "trials": len(ours),
         "failed": int(sum(not t.success for t in ours)),
         "statuses": sorted({t.detail["status"] for t in ours if not t.success}),
-        "direct_fallbacks": int(sum(t.detail["status"].startswith("direct") for t in ours)),
+        "direct_fallbacks": int(
+            sum(
+                t.detail["status"].startswith("direct") and not t.detail.get("detour") for t in ours
+            )
+        ),
+        "detour_restarts": int(sum(t.detail.get("detour") == "restarted" for t in ours)),
+        "detours_kept": int(sum(t.detail.get("detour") == "kept" for t in ours)),
     }
     # CAG against RRT-Connect on the same query, trial (seed) and cap
     rrtc = {(t.query, t.trial): t.success for t in trials if t.method == "rrtconnect"}
@@ -531,7 +545,12 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
             "ours_solved_rrtconnect_failed": int(
                 sum(t.success and not rrtc.get((t.query, t.trial), True) for t in mine)
             ),
-            "direct_fallbacks": int(sum(t.detail["status"].startswith("direct") for t in mine)),
+            "direct_fallbacks": int(
+                sum(
+                    t.detail["status"].startswith("direct") and not t.detail.get("detour")
+                    for t in mine
+                )  # fmt: skip
+            ),
             "failed": int(sum(not t.success for t in mine)),
         }
     for planner in ("rrt", "rrtconnect"):
@@ -803,6 +822,13 @@ def table3_markdown(metrics: dict, p: TimingParams, machine: str) -> str:
         "",
         f"CAG needed in {metrics['cag']['needed']} of {metrics['cag']['trials']} trials, failed "
         f"in {metrics['cag']['failed']}"
+        + (
+            f"; a detour (plan.detour_restart) raced against a direct RRT-Connect in "
+            f"{metrics['cag']['detour_restarts'] + metrics['cag']['detours_kept']} trials, "
+            f"RRT-Connect's path taken in {metrics['cag']['detour_restarts']}"
+            if metrics["cag"].get("detour_restarts", 0) + metrics["cag"].get("detours_kept", 0)
+            else ""
+        )
         + (f" ({', '.join(metrics['cag']['statuses'])})" if metrics["cag"]["statuses"] else "")
         + f". Unsolved within the cap (timeouts): RRT {metrics['rrt_timeouts']}, RRT-Connect "
         f"{metrics['rrtconnect_timeouts']}; solved but failing the dense re-check: RRT "

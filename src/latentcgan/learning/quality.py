@@ -73,15 +73,19 @@ def build_quality_set(
     return QualitySet(tuple(items), np.asarray(depth, np.float32), z, uniform, region, codes, query)
 
 
-def evaluate_quality(model, qset: QualitySet, scene: Scene | None = None) -> dict[str, float]:
-    """The (a)-(d) figures of ``model`` (anything with numpy ``encode``/``generate``)."""
+def evaluate_quality(
+    model, qset: QualitySet, scene: Scene | None = None, dense_step: float | None = None
+) -> dict[str, float]:
+    """The (a)-(d) figures of ``model`` (anything with numpy ``encode``/``generate``);
+    ``dense_step`` (rad) adds ``c/dense_success``: (c)'s success with the line also free at
+    every posture of the dense check at that joint step."""
     scene = scene or Scene(qset.items[0].condition)
     kinds = ("self", "env", "shelf", "any")
     gen_col = {k: [] for k in kinds}
     base_col = {k: [] for k in kinds}
     eg_err, ge_rad, ge_cm = [], [], []
     region_err = []
-    line_ok, line_free, line_col_frac = [], [], []
+    line_ok, line_free, line_col_frac, dense_ok = [], [], [], []
     for i, item in enumerate(qset.items):
         scene.set_condition(item.condition)
         depth = qset.depth[i]
@@ -114,6 +118,8 @@ def evaluate_quality(model, qset: QualitySet, scene: Scene | None = None) -> dic
         line_col_frac.append(col.mean())
         line_free.append(not col.any())
         line_ok.append(not col.any() and err[s] < EPSILON and err[g] < EPSILON)
+        if dense_step is not None:
+            dense_ok.append(line_ok[-1] and scene.path_first_collision(path, dense_step) is None)
     region_err = np.stack(region_err)  # (n, P)
     out = {}
     for k in kinds:
@@ -126,6 +132,8 @@ def evaluate_quality(model, qset: QualitySet, scene: Scene | None = None) -> dic
         out[f"b/median_cm_{name}"] = float(np.median(region_err[:, cols]) * 100)
     out["c/success"] = float(np.mean(line_ok))
     out["c/collision_free"] = float(np.mean(line_free))
+    if dense_step is not None:
+        out["c/dense_success"] = float(np.mean(dense_ok))
     out["d/line_colliding_fraction"] = float(np.mean(line_col_frac))
     out["rec/eg_latent"] = float(np.mean(np.concatenate(eg_err)))
     if ge_rad:

@@ -20,8 +20,9 @@ same params and data resumes from it.
 Best-snapshot selection (extension, issue 24; ``select_every`` > 0): ``select_conditions``
 training conditions are held out of the training data (:func:`hold_out`); every
 ``select_every`` steps and at the end the straight-line success of ``select_queries`` queries on
-each of them (``learning/quality.py``'s (c)) is measured, and model.pt is the networks at the
-best score (ties: the earlier step). The in-training validation on test conditions only logs.
+each of them (``learning/quality.py``'s (c); ``select_metric: dense``: the line also densely
+free, the planner's verdict) is measured, and model.pt is the networks at the best score (ties:
+the earlier step). The in-training validation on test conditions only logs.
 """
 
 from __future__ import annotations
@@ -64,7 +65,9 @@ ENDPOINT_CLEARANCE = 0.05
 REGION_NEAR = 0.05
 #: Best-snapshot selection (issue 24): the TrainParams keys, the seed of its quality set (the
 #: validation's is 1, the final quality's 2) and its uniform z per query (figure (a), unused).
-SELECTION_KEYS = ("select_every", "select_conditions", "select_queries")
+SELECTION_KEYS = ("select_every", "select_conditions", "select_queries", "select_metric")
+#: ``select_metric: dense``: the dense check's joint step (rad), the planner's
+SELECT_DENSE_STEP = 0.01
 SELECT_SEED = 3
 SELECT_SAMPLES = 8
 
@@ -989,17 +992,24 @@ def train(
                         live.log_metric(f"eval/{k}", v)
                 live.make_summary()
         if select_set is not None and (step % params.select_every == 0 or step == params.steps):
+            dense = params.select_metric == "dense"
             quality = evaluate_quality(
-                as_latent_model(state, model_params, params, variant), select_set, scene
+                as_latent_model(state, model_params, params, variant),
+                select_set,
+                scene,
+                dense_step=SELECT_DENSE_STEP if dense else None,
             )
             for mod in state.modules().values():
                 mod.train()
-            if best is None or quality["c/success"] > best["score"]:  # ties: the earlier step
-                best = _snapshot(state, quality["c/success"])
+            score = quality["c/dense_success" if dense else "c/success"]
+            if best is None or score > best["score"]:  # ties: the earlier step
+                best = _snapshot(state, score)
             if live is not None:
                 live.step = step
                 live.log_metric("select/line_success", quality["c/success"])
                 live.log_metric("select/line_collision_free", quality["c/collision_free"])
+                if dense:
+                    live.log_metric("select/dense_success", score)
                 live.log_metric("select/best_step", best["step"])
         if step % params.checkpoint_every == 0 and step < params.steps and ctx.is_main:
             _save_torch(checkpoint, _checkpoint_payload(fp, state, best))
@@ -1031,7 +1041,8 @@ def train(
     if best is not None:
         metrics["selected_step"] = best["step"]
         metrics["select"] = {
-            "line_success": best["score"],
+            "metric": params.select_metric,
+            ("dense_success" if params.select_metric == "dense" else "line_success"): best["score"],
             "conditions": len(held),
             "queries": len(held) * params.select_queries,
             "condition_indices": [int(i) for i in held],

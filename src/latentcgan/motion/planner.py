@@ -51,8 +51,11 @@ from latentcgan.planning.latent import (
 )
 from latentcgan.planning.path_optimizer import optimize_paths
 from latentcgan.planning.repair import (
+    DEFAULT_RESOLUTION,
     cag_repair,
     check_candidates,
+    joint_length,
+    plan_ompl,
     segment_collisions,
     shorten_path,
 )
@@ -116,11 +119,15 @@ class PlanResult:
     checks: int
     seconds: dict[str, float] = field(default_factory=dict)
     """Wall times (s): ``encoder``, ``generator``, ``check``, ``optimize``, ``cag``, ``shorten``,
-    ``smooth``, ``total``."""
+    ``restart`` (``plan.detour_restart``), ``smooth``, ``total``."""
     cost: float | None = None
     """The optimised path's objective cost (None without an objective)."""
     cost_before: float | None = None
     """The chosen candidate's objective cost before the optimisation (None without one)."""
+    detour: str = ""
+    """``plan.detour_restart``: ``""`` (off or not longer than the ratio), ``kept`` (the direct
+    RRT-Connect found nothing shorter in time) or ``restarted`` (its path is ``path``; the
+    status then says so; ``repaired`` and ``stretches`` stay those of the latent path)."""
 
     @property
     def solved(self) -> bool:
@@ -310,7 +317,7 @@ class Planner:
             dead = [int(c) for c in candidate_order(first, objective) if colliding[c]]
             ranked_alive: list[int] = []
             if len(alive) and not self.second_round:  # ranked on round 1's waypoints alone
-                ranked_alive = [int(alive[i]) for i in candidate_order(first[alive], objective)]
+                ranked_alive = [int(alive[i]) for i in self._rank(first[alive], objective)]
             elif len(alive):  # round 2: the other coarse waypoints of those still free
                 tg = time.perf_counter()
                 second = self.generate(latent[alive][:, coarse[~head]])
@@ -320,7 +327,7 @@ class Planner:
                 checks += hit.size
                 coarse_paths = np.empty((len(alive), len(coarse), 6))
                 coarse_paths[:, head], coarse_paths[:, ~head] = first[alive], second
-                ranked_alive = [int(alive[i]) for i in candidate_order(coarse_paths, objective)]
+                ranked_alive = [int(alive[i]) for i in self._rank(coarse_paths, objective)]
             order = np.array(ranked_alive + dead, dtype=int)
             survivors = [c for c in ranked_alive if colliding[c] == 0]
             survivors = survivors[: self.params.dense_candidates]  # the rest: seldom free
@@ -462,12 +469,20 @@ class Planner:
             status, repaired, stretches = cag.status, cag.needed, cag.stretches
         seconds["cag"] = time.perf_counter() - t2
         t3 = time.perf_counter()
-        if path is not None and shorten != "none":
+        simplified = status.startswith("direct") and p.direct_simplify  # OMPL simplified it
+        if path is not None and shorten != "none" and (p.shorten_direct or not simplified):
             short = shorten_path(
                 self.scene, path, shorten, self.dense_max_step, p.shorten_budget_s, seed
             )
             path, checks = short.path, checks + short.checks
         seconds["shorten"] = time.perf_counter() - t3
+        t4 = time.perf_counter()
+        detour = ""
+        if path is not None and shorten != "none" and p.detour_restart > 0:
+            if not status.startswith("direct"):  # a direct path is RRT-Connect's already
+                path, status, detour, spent = self._detour_restart(start, goal, path, status, seed)
+                checks += spent
+        seconds["restart"] = time.perf_counter() - t4
         seconds["smooth"] = 0.0  # exactly 0 when not run (solve_query names the stage)
         if path is not None and objective == "jerk" and p.jerk_smoothing > 0:
             smooth = smooth_jerk(self.scene, path, p.jerk_smoothing, max_step=self.dense_max_step)
@@ -488,6 +503,54 @@ class Planner:
             seconds=seconds,
             cost=cost,
             cost_before=cost_before,
+            detour=detour,
+        )
+
+    def _rank(self, paths: np.ndarray, objective) -> np.ndarray:
+        """Candidates (K, W, 6) on their coarse waypoints, best first: ``candidate_order``, or
+        with objective None and ``plan.candidate_rank: flange`` by the flange's path length
+        along the waypoints (ties keep the lower index)."""
+        if objective is None and self.params.candidate_rank == "flange":
+            f = self.scene.flange_position(paths.reshape(-1, 6)).reshape(len(paths), -1, 3)
+            cost = np.linalg.norm(np.diff(f, axis=1), axis=2).sum(axis=1)
+            return np.argsort(cost, kind="stable")
+        return candidate_order(paths, objective)
+
+    def _detour_restart(self, start, goal, path, status, seed) -> tuple[np.ndarray, str, str, int]:
+        """``plan.detour_restart``: a path longer than that times the straight joint distance
+        is raced against a direct start -> goal RRT-Connect (seeded, simplified, capped at
+        ``detour_budget_s``, densely verified); the shorter in joint space is kept. Returns
+        (path, status, ``PlanResult.detour``, checks spent)."""
+        p = self.params
+        length, straight = joint_length(path), float(np.linalg.norm(goal - start))
+        if not length > p.detour_restart * straight:
+            return path, status, "", 0
+        sub = plan_ompl(
+            self.scene,
+            start,
+            goal,
+            "rrtconnect",
+            p.detour_budget_s,
+            seed,
+            self.cag_options.get("range"),
+            self.cag_options.get("resolution", DEFAULT_RESOLUTION),
+            simplify=True,
+        )
+        checks = sub.checks
+        if not sub.solved:
+            return path, status, "kept", checks
+        _, seg, spent = segment_collisions(self.scene, sub.path, self.dense_max_step)
+        checks += spent
+        other = joint_length(sub.path)
+        if seg.any() or not other < length:
+            return path, status, "kept", checks
+        ratio = length / max(straight, 1e-12)
+        return (
+            sub.path,
+            f"direct RRT-Connect after a detour ({status}: {length:.2f} rad, {ratio:.2f} x the "
+            f"straight joint distance; RRT-Connect's {other:.2f} rad)",
+            "restarted",
+            checks,
         )
 
     def _repair_options(self, shortened: bool) -> dict:
@@ -536,7 +599,7 @@ class Planner:
             status=status,
             checks=len(ends),
             seconds={k: 0.0 for k in ("encoder", "generator", "check", "optimize", "cag")}
-            | {"shorten": 0.0, "smooth": 0.0, "total": total},
+            | {"shorten": 0.0, "restart": 0.0, "smooth": 0.0, "total": total},
         )
 
 

@@ -224,10 +224,17 @@ def solve_query(
             )
         if k:
             stages.append("CAG" + (" (repaired)" if plan.repaired else " (no repair needed)"))
-        if plan.status.startswith("direct"):
+        if plan.status.startswith("direct") and plan.detour != "restarted":
             stages[-1] = "CAG (" + plan.status + ")"
         if plan.seconds.get("shorten", 0.0) > 0:
             stages.append(f"shortened ({params.shorten}, {_budget(params.shorten_budget_s)})")
+        if plan.detour == "restarted":
+            stages.append(plan.status)
+        elif plan.detour == "kept":
+            stages.append(
+                f"a detour raced against a direct RRT-Connect (<= {params.detour_budget_s:g} s): "
+                "kept"
+            )
         if plan.seconds.get("smooth", 0.0) > 0:
             stages.append(f"jerk-smoothed (joint space, weight {params.jerk_smoothing:g})")
         path, planning_s = plan.path, plan.planning_s
