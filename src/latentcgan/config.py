@@ -250,9 +250,12 @@ class TrainParams:
     select_metric: str = "line"
     """The selection score: ``line``, learning/quality.py's (c) (the line free at its 200
     waypoints, both ends within 5 cm); ``dense``, the same line also free at every posture of
-    the dense check (no joint moving more than 0.01 rad between checked postures: the
-    planner's own verdict; issue 24, session 11: the snapshot ``line`` picked at step 1500 had
-    its K = 16 candidates less often densely free, 57.6 against 84.8 %)."""
+    the dense check (no joint moving more than 0.01 rad between checked postures; issue 24,
+    session 11: the same curve as ``line``, every line success there being densely free);
+    ``candidates``, the planner's candidate pass (``Planner.propose``, K = 16, the default
+    ``plan`` params) finds a densely free curve with both ends within 5 cm: the timing race's
+    Ours w/o CAG, K = 16 (the snapshot ``line`` picked at step 1500 had its K = 16 candidates
+    less often densely free, 57.6 against 84.8 %)."""
     threads: int = 1
     """torch intra-op threads (two single-thread runs use 2 cores best)."""
     device: str = "cpu"
@@ -324,9 +327,10 @@ class TrainParams:
             raise InputError(
                 f"params key train.select_conditions: expected >= 1, got {self.select_conditions}"
             )
-        if self.select_metric not in ("line", "dense"):
+        if self.select_metric not in ("line", "dense", "candidates"):
             raise InputError(
-                f"params key train.select_metric={self.select_metric!r}: expected line or dense"
+                f"params key train.select_metric={self.select_metric!r}: expected line, dense or "
+                "candidates"
             )
         if not 1 <= self.select_queries <= 6:
             raise InputError(

@@ -13,7 +13,7 @@ from latentcgan.config import TrainParams, load_section, load_variants
 from latentcgan.errors import InputError
 from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
-from latentcgan.learning.quality import build_quality_set, evaluate_quality
+from latentcgan.learning.quality import build_quality_set, candidate_success, evaluate_quality
 from latentcgan.world.conditions import conditions
 from latentcgan.world.regions import REGIONS
 from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene
@@ -134,6 +134,41 @@ def test_dense_selection_scores_the_planners_verdict(tiny_data, tmp_path):
     assert got["c/dense_success"] <= got["c/success"]
 
 
+def test_candidate_selection_scores_the_planners_candidate_pass(tiny_data, tmp_path):
+    """``select_metric: candidates``: the score is the K = 16 candidate pass's success on the
+    held-out queries, logged, the saved model's, and the selected step the first of the best."""
+    ds, depth = tiny_data
+    params = dataclasses.replace(SELECT, select_metric="candidates")
+    out, d = _train(tiny_data, tmp_path, "cand", params)
+    head, *rows = (d / "live/plots/metrics/select/candidates_success.tsv").read_text().splitlines()
+    steps, scores = np.array([[float(x) for x in r.split("\t")] for r in rows]).T
+    assert steps.tolist() == [2, 4, 6, 8] and out["selected_step"] == steps[np.argmax(scores)]
+    assert out["select"]["metric"] == "candidates"
+    assert out["select"]["candidates_success"] == scores.max()
+    grid = {g.index: g for g in conditions("train")}
+    items = [grid[i] for i in out["select"]["condition_indices"] for _ in range(2)]
+    qset = build_quality_set(
+        items, depth[[g.index for g in items]], T.SELECT_SAMPLES, 1, seed=T.SELECT_SEED
+    )
+    model = load_model(d / "model.pt")
+    assert candidate_success(model, qset, Scene(), T.SELECT_CANDIDATES) == scores.max()
+
+
+def test_the_candidate_pass_frees_at_least_the_densely_free_lines(tiny_data):
+    """The joint-space curves (``Planner(None)``: G = E = identity) on region-to-region queries:
+    the straight joint line is their shortest candidate, so whenever it is densely free the
+    candidate pass finds a free curve; the Bézier curves free some more."""
+    _, depth = tiny_data
+    train = conditions("train")
+    items = [train[i] for i in range(0, 120, 5)]
+    qset = build_quality_set(items, depth[[g.index for g in items]], 8, 1, seed=0)
+    scene = Scene()
+    lines = evaluate_quality(_JointSpace, qset, scene, dense_step=0.01)["c/dense_success"]
+    curves = candidate_success(None, qset, scene, 16)
+    assert curves >= lines and curves > 0
+    assert candidate_success(None, qset, scene, 1) == lines  # K = 1: the line alone
+
+
 def test_resumed_selecting_run_keeps_the_best_snapshot_so_far(tiny_data, tmp_path):
     whole, a = _train(tiny_data, tmp_path, "whole")
     part, b = _train(tiny_data, tmp_path, "parts", stop_after=3)
@@ -159,6 +194,7 @@ def test_selection_off_records_no_selection_keys():
         ("select_queries", 0),
         ("select_queries", 7),
         ("select_metric", "planner"),
+        ("select_metric", "Candidates"),
     ],
 )
 def test_bad_selection_values_are_refused(key, value):

@@ -21,7 +21,8 @@ Best-snapshot selection (extension, issue 24; ``select_every`` > 0): ``select_co
 training conditions are held out of the training data (:func:`hold_out`); every
 ``select_every`` steps and at the end the straight-line success of ``select_queries`` queries on
 each of them (``learning/quality.py``'s (c); ``select_metric: dense``: the line also densely
-free, the planner's verdict) is measured, and model.pt is the networks at the best score (ties:
+free; ``candidates``: the planner's candidate pass at K = 16 finds a densely free curve) is
+measured, and model.pt is the networks at the best score (ties:
 the earlier step). The in-training validation on test conditions only logs.
 """
 
@@ -52,7 +53,7 @@ from latentcgan.learning.models import (
     build_networks,
     save_model,
 )
-from latentcgan.learning.quality import build_quality_set, evaluate_quality
+from latentcgan.learning.quality import build_quality_set, candidate_success, evaluate_quality
 from latentcgan.world.conditions import conditions
 from latentcgan.world.dataset import Dataset
 from latentcgan.world.regions import region_boxes
@@ -68,6 +69,8 @@ REGION_NEAR = 0.05
 SELECTION_KEYS = ("select_every", "select_conditions", "select_queries", "select_metric")
 #: ``select_metric: dense``: the dense check's joint step (rad), the planner's
 SELECT_DENSE_STEP = 0.01
+#: ``select_metric: candidates``: K of the planner's candidate pass (plan.candidates)
+SELECT_CANDIDATES = 16
 SELECT_SEED = 3
 SELECT_SAMPLES = 8
 
@@ -993,23 +996,25 @@ def train(
                 live.make_summary()
         if select_set is not None and (step % params.select_every == 0 or step == params.steps):
             dense = params.select_metric == "dense"
+            latent_model = as_latent_model(state, model_params, params, variant)
             quality = evaluate_quality(
-                as_latent_model(state, model_params, params, variant),
-                select_set,
-                scene,
-                dense_step=SELECT_DENSE_STEP if dense else None,
+                latent_model, select_set, scene, dense_step=SELECT_DENSE_STEP if dense else None
             )
+            score = quality["c/dense_success" if dense else "c/success"]
+            if params.select_metric == "candidates":
+                score = quality["c/candidate_success"] = candidate_success(
+                    latent_model, select_set, scene, SELECT_CANDIDATES
+                )
             for mod in state.modules().values():
                 mod.train()
-            score = quality["c/dense_success" if dense else "c/success"]
             if best is None or score > best["score"]:  # ties: the earlier step
                 best = _snapshot(state, score)
             if live is not None:
                 live.step = step
                 live.log_metric("select/line_success", quality["c/success"])
                 live.log_metric("select/line_collision_free", quality["c/collision_free"])
-                if dense:
-                    live.log_metric("select/dense_success", score)
+                if params.select_metric != "line":
+                    live.log_metric(f"select/{params.select_metric}_success", score)
                 live.log_metric("select/best_step", best["step"])
         if step % params.checkpoint_every == 0 and step < params.steps and ctx.is_main:
             _save_torch(checkpoint, _checkpoint_payload(fp, state, best))
@@ -1042,7 +1047,7 @@ def train(
         metrics["selected_step"] = best["step"]
         metrics["select"] = {
             "metric": params.select_metric,
-            ("dense_success" if params.select_metric == "dense" else "line_success"): best["score"],
+            f"{params.select_metric}_success": best["score"],
             "conditions": len(held),
             "queries": len(held) * params.select_queries,
             "condition_indices": [int(i) for i in held],
