@@ -55,6 +55,11 @@ stages:
         - src/latentcgan/learning/models.py
         - src/latentcgan/learning/losses.py
         - src/latentcgan/learning/quality.py
+        # train.select_metric: candidates scores snapshots with the planner's candidate pass
+        # (motion/selection.py); the planner modules it runs are not listed, so that planner
+        # edits do not rerun the four trainings, whose bytes they cannot change while the
+        # selection is off (the default)
+        - src/latentcgan/motion/selection.py
         - src/latentcgan/world/regions.py
         - src/latentcgan/world/scene.py
         - src/latentcgan/world/conditions.py

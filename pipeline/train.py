@@ -11,6 +11,7 @@ from latentcgan.config import ModelParams, TrainParams, load_section, load_varia
 from latentcgan.files import load_npz, write_metrics
 from latentcgan.learning.distributed import is_main_process
 from latentcgan.learning.train import train
+from latentcgan.motion.selection import candidate_success
 from latentcgan.world.dataset import load_dataset
 
 TARGETS = "data/path_targets.npz"
@@ -31,6 +32,7 @@ if __name__ == "__main__":
         # so `dvc repro train` may run them before it
         path_targets=load_npz(TARGETS) if Path(TARGETS).exists() else None,
         extensions=load_variants(),
+        candidate_score=candidate_success,  # train.select_metric: candidates
     )
     if is_main_process():
         write_metrics(f"metrics/train/{variant}.json", metrics, ["seconds", "steps_per_second"])

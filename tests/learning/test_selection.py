@@ -13,7 +13,8 @@ from latentcgan.config import TrainParams, load_section, load_variants
 from latentcgan.errors import InputError
 from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
-from latentcgan.learning.quality import build_quality_set, candidate_success, evaluate_quality
+from latentcgan.learning.quality import build_quality_set, evaluate_quality
+from latentcgan.motion.selection import candidate_success
 from latentcgan.world.conditions import conditions
 from latentcgan.world.regions import REGIONS
 from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene
@@ -26,6 +27,7 @@ NETS = ("generator", "encoder", "discriminator")
 def _train(tiny_data, tmp_path, name, params=SELECT, **kw):
     ds, depth = tiny_data
     d = tmp_path / name
+    kw.setdefault("candidate_score", candidate_success)
     out = T.train(
         MODEL, params, "full", ds, depth, d / "model.pt", d / "live", d / "resume.pt", **kw
     )
@@ -152,6 +154,12 @@ def test_candidate_selection_scores_the_planners_candidate_pass(tiny_data, tmp_p
     )
     model = load_model(d / "model.pt")
     assert candidate_success(model, qset, Scene(), T.SELECT_CANDIDATES) == scores.max()
+
+
+def test_candidate_selection_without_the_planners_score_is_refused(tiny_data, tmp_path):
+    params = dataclasses.replace(SELECT, select_metric="candidates")
+    with pytest.raises(InputError, match="select_metric=candidates needs"):
+        _train(tiny_data, tmp_path, "none", params, candidate_score=None)
 
 
 def test_the_candidate_pass_frees_at_least_the_densely_free_lines(tiny_data):

@@ -143,31 +143,6 @@ def evaluate_quality(
     return out
 
 
-def candidate_success(model, qset: QualitySet, scene: Scene | None = None, k: int = 16) -> float:
-    """The planner's own verdict on ``qset``'s queries (the (c) queries): the share that
-    ``motion.planner.Planner.propose`` with K = ``k`` candidate curves (the default ``plan``
-    params otherwise: 200 waypoints, the dense check at 0.01 rad, 4 survivors densely checked)
-    answers with a densely free candidate whose ends are within 5 cm of the query's: what the
-    timing race calls Ours w/o CAG, K = ``k``. ``model`` is a ``LatentModel``."""
-    from latentcgan.config import PlanParams
-    from latentcgan.motion.planner import Planner
-
-    scene = scene or Scene(qset.items[0].condition)
-    ok = []
-    for i, item in enumerate(qset.items):
-        scene.set_condition(item.condition)
-        planner = Planner(model, PlanParams(candidates=k), scene)
-        planner.set_condition(depth=qset.depth[i])
-        post = qset.region_postures[i]
-        s, g = qset.query[i]
-        prop = planner.propose(post[s], post[g], need_path=False)
-        err = np.linalg.norm(
-            scene.flange_position(prop.ends) - scene.flange_position(post[[s, g]]), axis=1
-        )
-        ok.append(prop.free and bool((err < EPSILON).all()))
-    return float(np.mean(ok))
-
-
 def _kinds(r) -> tuple[np.ndarray, ...]:
     return r.self_collision, r.env_collision, r.shelf_collision, r.collision
 

@@ -34,6 +34,7 @@ import hashlib
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,7 +54,7 @@ from latentcgan.learning.models import (
     build_networks,
     save_model,
 )
-from latentcgan.learning.quality import build_quality_set, candidate_success, evaluate_quality
+from latentcgan.learning.quality import build_quality_set, evaluate_quality
 from latentcgan.world.conditions import conditions
 from latentcgan.world.dataset import Dataset
 from latentcgan.world.regions import region_boxes
@@ -861,6 +862,7 @@ def train(
     stop_after: int | None = None,
     path_targets: dict | None = None,
     extensions: dict[str, dict] | None = None,
+    candidate_score: Callable | None = None,
 ) -> dict:
     """Train one variant; write the model, DVCLive logs and resume checkpoints; return metrics.
 
@@ -869,7 +871,9 @@ def train(
     used when ``lambda_path`` > 0. ``extensions``: params.yaml's ``variants`` section.
     With ``select_every`` > 0 the selection's conditions are held out of both, model.pt is the
     best snapshot, and the metrics add ``selected_step`` and ``select`` (its score; a resumed
-    run continues from the checkpoint's best snapshot).
+    run continues from the checkpoint's best snapshot). ``candidate_score``: the score of
+    ``select_metric: candidates``, ``(model, quality set, scene, K) -> share``
+    (``motion.selection.candidate_success``; the learning layer does not import the planner).
     """
     torch.set_num_threads(params.threads)
     params = variant_params(params, variant, extensions)
@@ -881,6 +885,11 @@ def train(
     params.validate()
     if params.lambda_path > 0 and path_targets is None:
         raise InputError("params key train.lambda_path > 0 needs data/path_targets.npz")
+    if params.select_every and params.select_metric == "candidates" and candidate_score is None:
+        raise InputError(
+            "params key train.select_metric=candidates needs the planner's candidate pass: "
+            "train(candidate_score=motion.selection.candidate_success), as pipeline/train.py passes"
+        )
     held = selection_conditions(dataset.condition_index, params)  # grid indices; () when off
     if len(held):
         dataset, path_targets = hold_out(dataset, path_targets, held)
@@ -1002,7 +1011,7 @@ def train(
             )
             score = quality["c/dense_success" if dense else "c/success"]
             if params.select_metric == "candidates":
-                score = quality["c/candidate_success"] = candidate_success(
+                score = quality["c/candidate_success"] = candidate_score(
                     latent_model, select_set, scene, SELECT_CANDIDATES
                 )
             for mod in state.modules().values():
