@@ -103,6 +103,23 @@ def test_check_and_fast_collides_agree(scene):
     assert np.array_equal(scene.check(q).collision, scene.collides(q))
 
 
+def test_the_hot_loops_write_the_joints_where_the_joint_addresses_say(scene):
+    # collides/check write qpos through a slice (issue 23): the same entries as joint_qpos, so
+    # the verdicts are those of MuJoCo's own per-posture loop written through the addresses
+    assert isinstance(scene._qpos_at, slice)
+    assert np.array_equal(np.arange(scene.model.nq)[scene._qpos_at], scene.joint_qpos)
+    q = np.random.default_rng(4).uniform(JOINT_LOWER, JOINT_UPPER, size=(500, 6))
+    m, d = scene._bool_model, scene._bool_data
+    reference = np.empty(len(q), dtype=bool)
+    for i, theta in enumerate(q):
+        d.qpos[scene.joint_qpos] = theta
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        reference[i] = d.ncon > 0 and bool(d.contact.dist.min() < 0)
+    assert 0 < reference.sum() < len(q)
+    assert np.array_equal(scene.collides(q), reference)
+
+
 def test_dense_path_check_finds_collision_between_waypoints(scene):
     # both ends free, the straight joint line between them passes through the centre board
     a = np.array([0.0, -1.2, 0.6, -1.0, 0.0, 0.0])

@@ -44,6 +44,11 @@ class Coupling:
     bins: int
     bound: float
     log_slope: float
+    offsets: torch.Tensor
+    """(6,) where a bin's knots sit in a table row (:func:`_offsets`), made once."""
+    seq_a: tuple[torch.Tensor, torch.Tensor]
+    """``table_a``'s horizontal and vertical knots (|a|, bins + 1), each contiguous: what the
+    forward and the inverse search."""
 
 
 @dataclass(frozen=True)
@@ -154,6 +159,7 @@ def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -
         return None
     phi_a = h[0].reshape(features, total)[a]  # (|a|, total) constant
     table_a = _table(phi_a, bins, bound, log_slope).to(dtype)  # (|a|, 3 (bins + 1))
+    n = bins + 1
     return Coupling(
         slice(a[0], a[-1] + 1),
         slice(b[0], b[-1] + 1),
@@ -162,6 +168,8 @@ def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -
         bins,
         bound,
         log_slope,
+        _offsets(bins, context.device),
+        (table_a[:, :n].contiguous(), table_a[:, n : 2 * n].contiguous()),
     )
 
 
@@ -170,51 +178,67 @@ def _table(phi: torch.Tensor, bins: int, bound: float, log_slope: float) -> torc
     parameters (..., f, 3 bins - 1), as zuko's ``MonotonicRQSTransform.__init__`` computes them
     (widths and heights side by side: the same operations on both)."""
     wh, derivatives = phi[..., : 2 * bins], phi[..., 2 * bins :]
-    wh = wh / (1 + abs(2 * wh / log_slope))
-    derivatives = derivatives / (1 + abs(derivatives / log_slope))
+    wh = wh / (1 + abs(wh * (2 / log_slope)))
+    derivatives = derivatives / (1 + abs(derivatives * (1 / log_slope)))
     wh = F.pad(F.softmax(wh.unflatten(-1, (2, bins)), dim=-1), (1, 0), value=0)
-    knots = bound * (2 * torch.cumsum(wh, dim=-1) - 1)  # (..., f, 2, bins + 1)
+    knots = torch.cumsum(wh, dim=-1) * (2 * bound) - bound  # (..., f, 2, bins + 1)
     derivatives = torch.exp(F.pad(derivatives, (1, 1), value=0))
     return torch.cat((knots.flatten(-2), derivatives), dim=-1)
 
 
 def _offsets(bins: int, device) -> torch.Tensor:
+    """Where a bin's six knots (x0, x1, y0, y1, d0, d1) sit in a row of a knot table."""
     n = bins + 1
     return torch.tensor([0, 1, n, n + 1, 2 * n, 2 * n + 1], device=device)
 
 
-def _spline(table: torch.Tensor, x: torch.Tensor, bins: int, inverse: bool) -> torch.Tensor:
+def _spline(
+    table: torch.Tensor,
+    x: torch.Tensor,
+    bins: int,
+    inverse: bool,
+    offsets: torch.Tensor,
+    seq: torch.Tensor | None = None,
+) -> torch.Tensor:
     """zuko's ``MonotonicRQSTransform._call`` (``_inverse``) of x (R, C) under knot tables
-    (R, C, 3 (bins + 1)) or, for one table per column, (C, 3 (bins + 1))."""
+    (R, C, 3 (bins + 1)) or, for one table per column, (C, 3 (bins + 1)); ``seq``: that shared
+    table's knots searched (its horizontal row forward, vertical inverse), when kept already.
+
+    zuko's formulas with their common terms computed once (the planner's batches are small, so
+    a call costs about its number of tensor operations)."""
     n = bins + 1
     row = 1 if inverse else 0
     shared = table.dim() == 2
     if shared:  # column-major: x.T (C, R) against the (C, .) tables
         x = x.T.contiguous()
-        seq = table[:, row * n : (row + 1) * n].contiguous()
+        if seq is None:
+            seq = table[:, row * n : (row + 1) * n].contiguous()
         k = torch.searchsorted(seq, x) - 1  # (C, R): zuko's sum(seq < x) - 1
     else:
         seq = table[..., row * n : (row + 1) * n].contiguous()
         k = torch.searchsorted(seq, x.contiguous()[..., None]).squeeze(-1) - 1
-    mask = torch.logical_and(0 <= k, k < bins)
-    k = k.clamp(0, bins - 1)  # zuko: k % bins; the same knots wherever mask holds
-    index = k[..., None] + _offsets(bins, k.device)
+    inside = k.clamp(0, bins - 1)  # zuko: k % bins; the same knots wherever k is a bin
+    mask = inside == k
+    index = inside[..., None] + offsets
     if shared:
         knots = table.gather(1, index.flatten(1)).unflatten(1, (-1, 6))
     else:
         knots = table.gather(-1, index)
     x0, x1, y0, y1, d0, d1 = knots.unbind(-1)
-    s = (y1 - y0) / (x1 - x0)
+    dx, dy = x1 - x0, y1 - y0
+    s = dy / dx
     if inverse:
         y_ = x - y0  # zuko: mask * (y - y0); where mask fails the result is y itself
-        a = (y1 - y0) * (s - d0) + y_ * (d0 + d1 - 2 * s)
-        b = (y1 - y0) * d0 - y_ * (d0 + d1 - 2 * s)
-        c = -s * y_
-        z = 2 * c / (-b - (b**2 - 4 * a * c).sqrt())
-        out = x0 + z * (x1 - x0)
+        e = y_ * (d0 + d1 - 2 * s)
+        a = dy * (s - d0) + e
+        b = dy * d0 - e
+        c = s * y_  # zuko's c = -s y_, with its signs folded into the root below
+        z = 2 * c / (b + (b * b + 4 * a * c).sqrt())
+        out = x0 + z * dx
     else:
-        z = (x - x0) / (x1 - x0)  # zuko: mask * (x - x0) / ...; likewise
-        out = y0 + (y1 - y0) * (s * z**2 + d0 * z * (1 - z)) / (s + (d0 + d1 - 2 * s) * z * (1 - z))
+        z = (x - x0) / dx  # zuko: mask * (x - x0) / ...; likewise
+        w = z * (1 - z)
+        out = y0 + dy * (s * z * z + d0 * w) / (s + (d0 + d1 - 2 * s) * w)
     out = torch.where(mask, out, x)
     return out.T if shared else out
 
@@ -235,12 +259,12 @@ def _join(c: Coupling, ya: torch.Tensor, yb: torch.Tensor) -> torch.Tensor:
 
 def _forward(c: Coupling, x: torch.Tensor) -> torch.Tensor:
     xa = x[:, c.a]
-    ya = _spline(c.table_a, xa, c.bins, False)
-    yb = _spline(_table_b(c, xa), x[:, c.b], c.bins, False)
+    ya = _spline(c.table_a, xa, c.bins, False, c.offsets, c.seq_a[0])
+    yb = _spline(_table_b(c, xa), x[:, c.b], c.bins, False, c.offsets)
     return _join(c, ya, yb)
 
 
 def _inverse(c: Coupling, y: torch.Tensor) -> torch.Tensor:
-    xa = _spline(c.table_a, y[:, c.a], c.bins, True)
-    xb = _spline(_table_b(c, xa), y[:, c.b], c.bins, True)
+    xa = _spline(c.table_a, y[:, c.a], c.bins, True, c.offsets, c.seq_a[1])
+    xb = _spline(_table_b(c, xa), y[:, c.b], c.bins, True, c.offsets)
     return _join(c, xa, xb)

@@ -246,6 +246,11 @@ class Scene:
         self._shared = {"models": [self.model, self._bool_model], "views": {0.0: self}}
         m = self.model
         self.joint_qpos = np.array([m.joint(n).qposadr[0] for n in JOINT_NAMES])
+        # what the hot loops write the joints through: a slice where the six are contiguous
+        # (the same values as through joint_qpos, ~1.5 us less per posture: issue 23)
+        q0 = int(self.joint_qpos[0])
+        contiguous = np.array_equal(self.joint_qpos, np.arange(q0, q0 + len(JOINT_NAMES)))
+        self._qpos_at = slice(q0, q0 + len(JOINT_NAMES)) if contiguous else self.joint_qpos
         self.flange_site = m.site("attachment_site").id
         self.shelf_body = m.body("shelf").id
         self.centre_geom = m.geom("shelf_centre").id
@@ -284,7 +289,7 @@ class Scene:
 
     # ----------------------------------------------------------------------------- postures
     def _forward(self, theta: np.ndarray) -> None:
-        self.data.qpos[self.joint_qpos] = theta
+        self.data.qpos[self._qpos_at] = theta
         mujoco.mj_kinematics(self.model, self.data)
 
     def check(self, theta: np.ndarray) -> CheckResult:
@@ -302,7 +307,7 @@ class Scene:
         dist[:, ENV] = ENV_MARGIN
         dist[:, SHELF] = ENV_MARGIN
         m, d, pair_kind = self.model, self.data, self.pair_kind
-        qadr = self.joint_qpos
+        qadr = self._qpos_at
         for i in range(n):
             d.qpos[qadr] = thetas[i]
             mujoco.mj_kinematics(m, d)
@@ -335,7 +340,7 @@ class Scene:
         """
         thetas = np.atleast_2d(np.asarray(theta, dtype=float))
         out = np.zeros(len(thetas), dtype=bool)
-        m, d, qadr = self._bool_model, self._bool_data, self.joint_qpos
+        m, d, qadr = self._bool_model, self._bool_data, self._qpos_at
         margin = self.clearance_margin
         if margin > 0:
             pair_kind = self.pair_kind
