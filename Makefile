@@ -82,7 +82,8 @@ bench: install
 	$(BIN)/python benchmarks/collision.py
 
 ## make experiment NAME=hn10 SET="-S train.hardneg_every=10" [VARIANT=full] [QUEUE=1]: one training
-## experiment on the short evaluation path (train@VARIANT + evaluate@VARIANT and what they need)
+## experiment on the short evaluation path (train@VARIANT + evaluate@VARIANT + curves@VARIANT, the
+## K = 16 candidates' dense success, and what they need)
 ## as a DVC experiment, in a temporary copy of the workspace (QUEUE=1: queued instead; run the
 ## queue with `dvc queue start -j 2`). VARIANT=flow_pathdistill with SET="-S
 ## variants.flow_pathdistill.KEY=…" or "-S path_targets.KEY=…": an experiment on the flow
@@ -92,7 +93,7 @@ EXPERIMENT_VARIANT = $(VARIANT)
 experiment: install
 	@test -n "$(NAME)" || { echo "error: NAME=... is required (the experiment's name)"; exit 2; }
 	$(BIN)/python -m latentcgan.experiments.sweeps --check-cache --variant $(EXPERIMENT_VARIANT)
-	$(BIN)/dvc exp run $(if $(QUEUE),--queue,--temp) -n $(NAME) $(SET) evaluate@$(EXPERIMENT_VARIANT)
+	$(BIN)/dvc exp run $(if $(QUEUE),--queue,--temp) -n $(NAME) $(SET) evaluate@$(EXPERIMENT_VARIANT) curves@$(EXPERIMENT_VARIANT)
 
 experiments-report: install
 	$(BIN)/python -m latentcgan.experiments.sweeps

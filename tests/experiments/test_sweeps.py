@@ -15,7 +15,10 @@ TRAIN = {"steps": 3000, "quality_test": {"a/generated_any": 0.01, "b/median_cm":
          "b/under_5cm": 1.0, "c/success": 0.25, "d/line_colliding_fraction": 0.2}}  # fmt: skip
 TIMES = {"seconds": 600.0, "steps_per_second": 5.0}
 EVALUATE = {"splits": {"test": {"success_pct": 21.0, "collision_free_pct": 22.0,
-                                "reached_pct": 95.0}}}  # fmt: skip
+                                "reached_pct": 95.0},
+                       "train": {"success_pct": 30.0}, "unused": {"success_pct": 19.0}},
+            "wrong_condition": {"drop_points": -4.5}}  # fmt: skip
+CURVES = {"at_k": {"1": {"dense_success_pct": 21.0}, "16": {"dense_success_pct": 66.0}}}
 
 
 def _exp_show():
@@ -48,6 +51,24 @@ def test_rows_from_exp_show_have_the_params_diff_and_the_figures():
     assert row["params"] == {"model.kind": "flow", "train.steps": 3000}  # threads ignored
     assert row["minutes"] == 10.0 and row["steps_per_second"] == 5.0
     assert row["c_success_pct"] == 25.0 and row["test_success_pct"] == 21.0
+    assert row["train_success_pct"] == 30.0 and row["heldout_success_pct"] == 19.0
+    assert row["wrong_condition_drop"] == 4.5  # in points: 21 -> 16.5 with the wrong image
+    assert row["k16_dense_pct"] is None  # the experiment did not run curves@full
+
+
+def test_the_k16_column_is_the_experiments_own_curves_not_its_baselines():
+    entries = _exp_show()
+    base_curves = {"at_k": {"16": {"dense_success_pct": 80.0}}}
+    entries[0]["data"]["metrics"][S.CURVES] = {"data": base_curves}
+    exp = entries[0]["experiments"][0]["revs"][0]["data"]["metrics"]
+    exp[S.CURVES] = {"data": base_curves}  # an older row: the baseline's file carried along
+    (row,) = S.parse_exp_show(entries)
+    assert row["k16_dense_pct"] is None
+    exp[S.CURVES] = {"data": CURVES}  # curves@full rerun on the experiment's model
+    (row,) = S.parse_exp_show(entries)
+    assert row["k16_dense_pct"] == 66.0
+    text = S.render([row], None)
+    assert "| 30.0 / 19.0 · 4.5 · 66.0 |" in text
 
 
 def test_an_experiment_of_the_flow_variant_reads_its_own_metrics_files():
@@ -61,6 +82,7 @@ def test_an_experiment_of_the_flow_variant_reads_its_own_metrics_files():
     flow_train = {**TRAIN, "steps": 6000}
     flow = S.variant_files("flow_pathdistill")
     old_flow = {flow[0]: {**TRAIN, "steps": 1}, flow[1]: TIMES, flow[2]: EVALUATE}
+    assert flow[3] == "metrics/curves/flow_pathdistill.json"
     full = {S.TRAIN: TRAIN, S.TRAIN_TIMES: TIMES, S.EVALUATE: EVALUATE}
     new_eval = {"splits": {"test": {"success_pct": 55.0}}}
     base = {"path_targets": {"candidates": 64}}
@@ -95,6 +117,11 @@ def test_the_default_run_row_reads_the_workspace_metrics(tmp_path, monkeypatch):
         (tmp_path / path).mkdir(parents=True)
         (tmp_path / path / "flow_pathdistill.json").write_text(json.dumps(data))
     row = S.default_run_row("flow_pathdistill", "default", "c" * 40)
+    assert row["k16_dense_pct"] is None  # no curves metrics: the column stays empty
+    (tmp_path / "metrics/curves").mkdir(parents=True)
+    (tmp_path / "metrics/curves/flow_pathdistill.json").write_text(json.dumps(CURVES))
+    row = S.default_run_row("flow_pathdistill", "default", "c" * 40)
+    assert row["k16_dense_pct"] == 66.0
     assert row["rev"] == "default-run:flow_pathdistill:" + "c" * 40
     assert row["params"]["model.kind"] == "flow" and row["params"]["train.lambda_rec"] == 0.0
     assert row["source"] == "make repro" and row["test_success_pct"] == 21.0

@@ -40,6 +40,7 @@ FIGURE = Path("reports/figures/scaling.png")
 TRAIN = "metrics/train/full.json"
 TRAIN_TIMES = "metrics/timings/train/full.json"
 EVALUATE = "metrics/evaluate/full.json"
+CURVES = "metrics/curves/full.json"
 #: Params that never change a result (so they are left out of the diff).
 IGNORED = {"train.threads", "train.device", "collect.workers"}
 
@@ -93,14 +94,16 @@ def experiment_variant(data: dict, base_data: dict) -> str:
     return "full"
 
 
-def variant_files(variant: str) -> tuple[str, str, str]:
-    """The train metrics, train timings and evaluate metrics files of ``variant``."""
+def variant_files(variant: str) -> tuple[str, str, str, str]:
+    """The train metrics, train timings, evaluate metrics and curves metrics (Table 1's K
+    columns; ``make experiment`` runs ``curves@<variant>`` too) files of ``variant``."""
     if variant == "full":
-        return TRAIN, TRAIN_TIMES, EVALUATE
+        return TRAIN, TRAIN_TIMES, EVALUATE, CURVES
     return (
         f"metrics/train/{variant}.json",
         f"metrics/timings/train/{variant}.json",
         f"metrics/evaluate/{variant}.json",
+        f"metrics/curves/{variant}.json",
     )
 
 
@@ -134,6 +137,8 @@ def parse_exp_show(entries: list[dict]) -> list[dict]:
                     if base_params.get(k) != v and k not in IGNORED
                 }
                 files = [_file(data, "metrics", f) for f in paths]
+                if files[3] == _file(base_data, "metrics", paths[3]):
+                    files[3] = {}  # curves not rerun (rows before make experiment ran them)
                 row = _row(rev.get("name") or rev.get("rev", "")[:7], rev.get("rev"),
                            base.get("rev"), "dvc exp", diff, files)  # fmt: skip
                 if variant != "full":
@@ -143,11 +148,16 @@ def parse_exp_show(entries: list[dict]) -> list[dict]:
 
 
 def _row(name: str, rev: str, baseline: str | None, source: str, params: dict, files) -> dict:
-    """A registry row from an experiment's (or run's) train metrics, train timings and
-    evaluate metrics ``files``."""
-    train, times, evaluate = files
-    test = (evaluate.get("splits") or {}).get("test") or {}
+    """A registry row from an experiment's (or run's) train metrics, train timings, evaluate
+    metrics and (when there) curves metrics ``files``: Table 1 test / train / held-out, the
+    wrong-condition drop (points; the paper's 18.5) and the K = 16 candidates' densely free
+    success (the planner's candidate pass) beside the training figures."""
+    train, times, evaluate, curves = (*files, {})[:4]
+    splits = evaluate.get("splits") or {}
+    test = splits.get("test") or {}
     q = train.get("quality_test") or {}
+    drop = (evaluate.get("wrong_condition") or {}).get("drop_points")
+    k16 = ((curves or {}).get("at_k") or {}).get("16") or {}
     return {
         "name": name,
         "rev": rev,
@@ -165,6 +175,10 @@ def _row(name: str, rev: str, baseline: str | None, source: str, params: dict, f
         "test_success_pct": test.get("success_pct"),
         "test_collision_free_pct": test.get("collision_free_pct"),
         "test_reached_pct": test.get("reached_pct"),
+        "train_success_pct": (splits.get("train") or {}).get("success_pct"),
+        "heldout_success_pct": (splits.get("unused") or {}).get("success_pct"),
+        "wrong_condition_drop": None if drop is None else -drop,
+        "k16_dense_pct": k16.get("dense_success_pct"),
     }
 
 
@@ -175,8 +189,7 @@ def default_run_row(variant: str, name: str, commit: str) -> dict:
     from latentcgan.errors import InputError
 
     variants = load_variants()
-    paths = [f"metrics/train/{variant}.json", f"metrics/timings/train/{variant}.json",
-             f"metrics/evaluate/{variant}.json"]  # fmt: skip
+    *paths, curves = variant_files(variant)
     missing = [p for p in paths if not Path(p).is_file()]
     if missing:
         raise InputError(f"--default-run {variant}: missing {', '.join(missing)} (run make repro)")
@@ -185,6 +198,7 @@ def default_run_row(variant: str, name: str, commit: str) -> dict:
     params = {**{f"train.{k}": v for k, v in overrides.items()},
               **{f"model.{k}": v for k, v in model.items()}}  # fmt: skip
     files = [json.loads(Path(p).read_text()) for p in paths]
+    files.append(json.loads(Path(curves).read_text()) if Path(curves).is_file() else {})
     rev = f"default-run:{variant}:{commit}"
     return _row(name, rev, commit, "make repro", dict(sorted(params.items())), files)
 
@@ -222,14 +236,23 @@ def render(rows: list[dict], figure: Path | None) -> str:
         "5 cm; (c) straight-line success and (d) mean colliding fraction along the lines, on the "
         "quick quality set (110 test conditions); *Table 1 test*: straight-line success on the "
         "330 test queries (collision-free in brackets; both ends reached). Minutes and steps/s "
-        "are wall clock on the machine named in the note, with whatever else ran beside.",
+        "are wall clock on the machine named in the note, with whatever else ran beside. "
+        "*train / held-out / drop / K = 16*: Table 1 on the training and the held-out "
+        "conditions, the wrong-condition drop in points (the paper: 18.5) and the test queries "
+        "with a densely free one among the first 16 candidates (`curves@<variant>`); – where "
+        "the row predates them (its note may give them).",
         "",
         "| experiment | params (diff to its baseline commit) | steps | minutes | steps/s | (a) % | "
-        "(b) cm / < 5 cm % | (c) % | (d) | Table 1 test % (free) | reached % | note |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "(b) cm / < 5 cm % | (c) % | (d) | Table 1 test % (free) | reached % | "
+        "train / held-out % · drop · K = 16 dense % | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t1 = f"{_f(r['test_success_pct'])} ({_f(r['test_collision_free_pct'])})"
+        more = (
+            f"{_f(r.get('train_success_pct'))} / {_f(r.get('heldout_success_pct'))} · "
+            f"{_f(r.get('wrong_condition_drop'))} · {_f(r.get('k16_dense_pct'))}"
+        )
         out.append(
             f"| {r['name']} (`{(r['baseline'] or '')[:7]}`"
             f"{', train@' + r['variant'] if r.get('variant') else ''}) | "
@@ -238,10 +261,10 @@ def render(rows: list[dict], figure: Path | None) -> str:
             f"{_f(r['a_generated_any_pct'])} | {_f(r['b_median_cm'])} / "
             f"{_f(r['b_under_5cm_pct'])} | {_f(r['c_success_pct'])} | "
             f"{_f(r['d_line_colliding'], '.3f')} | {t1} | {_f(r['test_reached_pct'])} | "
-            f"{r.get('note', '')} |"
+            f"{more} | {r.get('note', '')} |"
         )
     if not rows:
-        out.append("| (none yet) | | | | | | | | | | | |")
+        out.append("| (none yet) | | | | | | | | | | | | |")
     curved = sorted((r for r in rows if r.get("curve")), key=lambda r: (r["curve"], r["steps"]))
     out += [
         "",
