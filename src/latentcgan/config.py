@@ -256,6 +256,11 @@ class TrainParams:
     ``plan`` params) finds a densely free curve with both ends within 5 cm: the timing race's
     Ours w/o CAG, K = 16 (the snapshot ``line`` picked at step 1500 had its K = 16 candidates
     less often densely free, 57.6 against 84.8 %)."""
+    ema_decay: float = 0.0
+    """Extension (issue 24, session 12): model.pt holds an exponential moving average of G's and
+    E's weights (``torch.optim.swa_utils`` EMA, this decay per step; 0.999: a horizon of ~1,000
+    steps) instead of the last step's; D and the optimisers train as without it. 0: off (the run
+    as without the key). Not with ``select_every`` (which snapshots the live weights)."""
     threads: int = 1
     """torch intra-op threads (two single-thread runs use 2 cores best)."""
     device: str = "cpu"
@@ -331,6 +336,15 @@ class TrainParams:
             raise InputError(
                 f"params key train.select_metric={self.select_metric!r}: expected line, dense or "
                 "candidates"
+            )
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise InputError(
+                f"params key train.ema_decay: expected in [0, 1) (0: off), got {self.ema_decay}"
+            )
+        if self.ema_decay > 0 and self.select_every:
+            raise InputError(
+                "params keys train.ema_decay and train.select_every: expected one of them 0 "
+                "(the selection snapshots the live weights, not their average)"
             )
         if not 1 <= self.select_queries <= 6:
             raise InputError(

@@ -115,12 +115,14 @@ def variant_model_params(
 
 def recorded_params(params: TrainParams) -> dict:
     """``params`` as model.pt, the DVCLive params and the resume fingerprint record them: without
-    the selection keys while selection is off, so that such a run writes the bytes it wrote
-    before those keys existed (issue 24)."""
+    the selection keys while selection is off, nor ``ema_decay`` while it is 0, so that such a
+    run writes the bytes it wrote before those keys existed (issue 24)."""
     out = to_dict(params)
     if params.select_every == 0:
         for key in SELECTION_KEYS:
             del out[key]
+    if params.ema_decay == 0:  # likewise (session 12)
+        del out["ema_decay"]
     return out
 
 
@@ -441,6 +443,8 @@ class TrainState:
     rng: torch.Generator
     step: int = 0
     hard: hard_negatives.HardNegatives | None = None  # extension: the replay buffer
+    # extension (train.ema_decay): {"generator": ..., "encoder": ...} weight averages
+    ema: dict[str, torch.optim.swa_utils.AveragedModel] | None = None
 
     def modules(self) -> dict[str, torch.nn.Module]:
         mods = {
@@ -467,6 +471,8 @@ class TrainState:
         }
         if self.hard is not None:
             state["hard_negatives"] = self.hard.state_dict()
+        if self.ema is not None:
+            state["ema"] = {k: a.state_dict() for k, a in self.ema.items()}
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -478,6 +484,22 @@ class TrainState:
             o.load_state_dict(state[k])
         if self.hard is not None:
             self.hard.load_state_dict(state["hard_negatives"])
+        if self.ema is not None:
+            for k, a in self.ema.items():
+                a.load_state_dict(state["ema"][k])
+
+    def update_ema(self) -> None:
+        """One EMA step of G's and E's weights (after their optimiser's step)."""
+        for k, average in (self.ema or {}).items():
+            average.update_parameters(self.modules()[k])
+
+    def load_ema(self) -> None:
+        """G's and E's weights := their averages (buffers stay the live ones)."""
+        for k, average in (self.ema or {}).items():
+            net = self.modules()[k]
+            names = dict(net.named_parameters()).keys()
+            averaged = average.module.state_dict()
+            net.load_state_dict({**net.state_dict(), **{n: averaged[n] for n in names}})
 
 
 def init_state(
@@ -509,7 +531,14 @@ def init_state(
         hard = hard_negatives.HardNegatives.empty(
             depth.shape[0], params.hardneg_buffer, params.seed
         )
-    return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng, hard=hard)
+    ema = None
+    if params.ema_decay > 0:
+        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+        average = get_ema_multi_avg_fn(params.ema_decay)
+        ema = {k: AveragedModel(net, multi_avg_fn=average) for k, net in
+               (("generator", g), ("encoder", e))}  # fmt: skip
+    return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng, hard=hard, ema=ema)
 
 
 def learning_rate(params: TrainParams, step: int) -> float:
@@ -734,6 +763,7 @@ def train_step(
     state.opt_ge.zero_grad(set_to_none=True)
     total.backward()
     state.opt_ge.step()
+    state.update_ema()
     metrics["loss/ge_total"] = float(total.detach())
     metrics["train/lambda_map"] = lam_map
     if z_free is not None:
@@ -899,7 +929,7 @@ def train(
         model_params, dataclasses.replace(params, device="cpu"), variant, data.fingerprint
     )
     state = init_state(model_params, params, data.depth)
-    for mod in state.modules().values():
+    for mod in [*state.modules().values(), *(state.ema or {}).values()]:
         mod.to(device)  # in place: the optimisers keep their parameters
     checkpoint = Path(checkpoint)
     resumed_from = 0
@@ -1042,6 +1072,7 @@ def train(
         for k, mod in state.modules().items():
             mod.load_state_dict(best["modules"][k])
         state.step, rng = best["step"], best["rng"]
+    state.load_ema()  # train.ema_decay: model.pt is G's and E's average (likewise)
     model = as_latent_model(state, model_params, params, variant)
     save_model(out_model, model, extra={"rng": rng, "fingerprint": fp})
     metrics = {
