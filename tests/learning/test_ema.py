@@ -75,6 +75,30 @@ def test_a_resumed_run_keeps_the_average(tiny_data, tmp_path):
         assert all(torch.equal(a[n], b[n]) for n in a)
 
 
+def test_a_flows_e_is_the_inverse_of_the_averaged_g(tiny_data, tmp_path):
+    flow = dataclasses.replace(
+        MODEL, kind="flow", flow_transforms=2, flow_bins=4, flow_hidden=(8, 8), flow_context=4
+    )
+    params = dataclasses.replace(EMA, lambda_rec=0.0)
+    ds, depth = tiny_data
+    runs = {}
+    for name, decay in (("ema", DECAY), ("off", 0.0)):
+        d = tmp_path / name
+        p = dataclasses.replace(params, ema_decay=decay)
+        T.train(flow, p, "full", ds, depth, d / "model.pt", None, d / "resume.pt")
+        runs[name] = load_model(d / "model.pt")
+    g_ema, g_off = _params(runs["ema"].generator), _params(runs["off"].generator)
+    assert any(not torch.equal(g_ema[n], g_off[n]) for n in g_ema)
+    assert not list(runs["ema"].encoder.parameters())  # E = G^-1 holds no weights of its own
+    x = torch.rand(16, 6, generator=torch.Generator().manual_seed(0))
+    gates = runs["ema"].generator.condition_features(torch.as_tensor(depth[:1]))
+    index = torch.zeros(16, dtype=torch.long)
+    with torch.no_grad():
+        z = runs["ema"].encoder.forward_features(x, gates, index)
+        back = runs["ema"].generator.forward_features(z, gates, index)
+    torch.testing.assert_close(back, x, rtol=0, atol=1e-4)
+
+
 def test_ema_off_records_no_key():
     assert TrainParams().ema_decay == 0.0
     assert "ema_decay" not in T.recorded_params(PARAMS)

@@ -536,8 +536,9 @@ def init_state(
         from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
         average = get_ema_multi_avg_fn(params.ema_decay)
-        ema = {k: AveragedModel(net, multi_avg_fn=average) for k, net in
-               (("generator", g), ("encoder", e))}  # fmt: skip
+        # a flow's E (G^-1) has no weights of its own: it reads the averaged G
+        nets = [(k, n) for k, n in (("generator", g), ("encoder", e)) if list(n.parameters())]
+        ema = {k: AveragedModel(net, multi_avg_fn=average) for k, net in nets}
     return TrainState(g, e, d, classifier, opt_ge, opt_d, opt_c, rng, hard=hard, ema=ema)
 
 
