@@ -152,12 +152,12 @@ def _row(name: str, rev: str, baseline: str | None, source: str, params: dict, f
     metrics and (when there) curves metrics ``files``: Table 1 test / train / held-out, the
     wrong-condition drop (points; the paper's 18.5) and the K = 16 candidates' densely free
     success (the planner's candidate pass) beside the training figures."""
-    train, times, evaluate, curves = (*files, {})[:4]
+    train, times, evaluate, curves = files
     splits = evaluate.get("splits") or {}
     test = splits.get("test") or {}
     q = train.get("quality_test") or {}
     drop = (evaluate.get("wrong_condition") or {}).get("drop_points")
-    k16 = ((curves or {}).get("at_k") or {}).get("16") or {}
+    k16 = (curves.get("at_k") or {}).get("16") or {}
     return {
         "name": name,
         "rev": rev,
