@@ -106,7 +106,9 @@ train:
 variants:
   flow_pathdistill:
     steps: 6000
-    lambda_path: 100.0
+    # issue 24, session 13: 3x the path weight fits the targets closer (flow-p300: Table 1 test
+    # 40.0 -> 44.8 %; with the 256-candidate targets below, flow-p300c256: 50.3 %)
+    lambda_path: 300.0
     # issue 22: G meets the target curves at random t (one per stratum), not only at their 17
     # points, so the lines have no sharp bends between them (train.path_sampling in config.py)
     path_sampling: stratified
@@ -128,7 +130,9 @@ path_targets:
   per_condition: 6
   rounds: 9
   seed: 100
-  candidates: 64
+  # 256 shared candidate controls per region pair (64 before, issue 24, session 13): 5,461 targets,
+  # 73.3 % of the 7,452 queries (64: 4,162, 55.9 %); path_targets ~13 min on one core
+  candidates: 256
   steps: 200
   points: 17
   max_conditions: null

@@ -33,7 +33,7 @@ hardneg_buffer: 512
 hardneg_fraction: 0.25
 lambda_hardneg_d: 1.0
 lambda_hardneg_g: 1.0
-lambda_path: 100.0
+lambda_path: 300.0
 path_batch: 64
 path_end_weight: 10.0
 path_sampling: stratified
