@@ -31,14 +31,13 @@ import torch
 import yaml
 
 from latentcgan.config import find_checkout, planning_params
-from latentcgan.experiments.timing_race import flange_length
 from latentcgan.files import write_json, write_text
 from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
 from latentcgan.motion.planner import Planner
 from latentcgan.motion.solve import PlanningError, solve_query
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
-from latentcgan.planning.repair import joint_length
+from latentcgan.planning.repair import flange_length, joint_length
 from latentcgan.world import conditions as grid_conditions
 from latentcgan.world.regions import REGIONS, sample_region_postures
 from latentcgan.world.scene import Condition, Scene

@@ -24,13 +24,13 @@ import numpy as np
 import torch
 
 from latentcgan.config import PlanParams, TrajectoryParams, load_section
-from latentcgan.experiments.timing_race import flange_length
 from latentcgan.files import load_npz, write_json
 from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
 from latentcgan.motion.planner import Planner
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
 from latentcgan.planning.repair import (
+    flange_length,
     joint_length,
     plan_ompl,
     shortcut_path,

@@ -288,7 +288,7 @@ def test_a_detour_is_raced_against_a_direct_rrt_connect(scene, monkeypatch, star
     longer than ours: ours is kept."""
     scene.set_condition(CONDITION)
     calls, forced = [], {}
-    real = planner_module.plan_ompl
+    real = repair.plan_ompl
 
     def spy(scene_, a, b, *args, **kwargs):
         out = real(scene_, a, b, *args, **kwargs)
@@ -297,7 +297,7 @@ def test_a_detour_is_raced_against_a_direct_rrt_connect(scene, monkeypatch, star
         calls.append(((a, b, args, kwargs), out))
         return out
 
-    monkeypatch.setattr(planner_module, "plan_ompl", spy)
+    monkeypatch.setattr(repair, "plan_ompl", spy)
 
     def plan(**params):
         calls.clear()

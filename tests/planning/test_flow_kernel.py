@@ -4,6 +4,7 @@ zuko's values (to float32 rounding), and the planner uses them only for a flow m
 import copy
 
 import numpy as np
+import pytest
 import torch
 
 from latentcgan.config import ModelParams
@@ -85,3 +86,28 @@ def test_the_planner_uses_the_kernel_for_a_flow_model_alone():
     assert flow_kernel(mlp.generator, condition_gates(mlp.generator, depth)) is None
     two = condition_gates(m.generator, np.stack([depth, depth]))  # two conditions: not one
     assert flow_kernel(m.generator, two) is None
+
+
+def test_the_forward_in_one_spline_call_gives_the_two_calls_bits():
+    """``_forward`` joins the ``a`` table to the rows' ``b`` tables: the same knots and formulas
+    element by element as the shared ``a`` call beside the per-row ``b`` call."""
+    from latentcgan.planning import flow_kernel as fk
+
+    m = _flow_model(2)
+    depth = np.random.default_rng(2).random((60, 80)).astype(np.float32)
+    kernel = flow_kernel(m.generator, condition_gates(m.generator, depth))
+    u = kernel.bound * (2.0 * _codes() - 1.0)
+    with torch.no_grad():
+        for c in kernel.couplings:
+            xa = u[:, c.a]
+            n = c.bins + 1
+            shared = c.table_a[:, :n].contiguous()  # the horizontal knots the forward searches
+            ya = fk._spline(c.table_a, xa, c.bins, False, c.offsets, shared)
+            yb = fk._spline(fk._table_b(c, xa), u[:, c.b], c.bins, False, c.offsets)
+            two = fk._join(c, ya, yb)
+            one = fk._forward(c, u)
+            assert torch.equal(one, two) and (one - u).abs().max() > 0.01
+            u = one
+        with torch.no_grad(), pytest.raises(ValueError, match="searched knots"):
+            c = kernel.couplings[0]
+            fk._spline(c.table_a, u[:, c.a], c.bins, True, c.offsets)

@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from latentcgan.errors import InputError
-from latentcgan.experiments.timing_race import flange_length
 from latentcgan.planning.repair import (
     cag_repair,
     colliding_stretches,
     dense_postures,
+    direct_rrtconnect,
+    flange_length,
+    flange_lengths,
     joint_length,
     path_is_free_early,
     plan_ompl,
@@ -223,3 +225,19 @@ def test_greedy_pass_pays_one_dense_check_per_hop_where_the_coarse_check_mislead
     assert hops[0] == 0 and hops[-1] == 39
     assert all(0 < b - a <= 7 for a, b in np.c_[hops[:-1], hops[1:]])  # each densely free
     assert len(dense_free) == len(hops) - 1  # one passing dense check per hop
+
+
+def test_the_direct_restart_is_rrtconnects_path_densely_checked_and_flange_lengths_batch(scene):
+    path, checks, status = direct_rrtconnect(scene, START, GOAL, 20.0, 3)
+    ompl = plan_ompl(scene, START, GOAL, "rrtconnect", 20.0, 3)  # the same seeded call
+    assert np.array_equal(path, ompl.path) and checks > ompl.checks and status == ompl.status
+    assert scene.path_is_free(path, max_step=0.01)
+    inside_floor = np.array([0.0, 1.9, 0.0, 0.0, 0.0, 0.0])
+    none, _, status = direct_rrtconnect(scene, inside_floor, GOAL, 1.0, 0)
+    assert none is None and "start" in status
+    line = START + np.linspace(0, 1, 30)[:, None] * (GOAL - START)
+    paths = np.stack([line, line[::-1], path[np.linspace(0, len(path) - 1, 30).astype(int)]])
+    batch = flange_lengths(scene, paths)
+    assert batch.shape == (3,) and batch[0] > 0.1
+    assert batch.tolist() == [flange_length(scene, p) for p in paths]
+    assert np.isclose(batch[0], batch[1])  # reversed: the same chords

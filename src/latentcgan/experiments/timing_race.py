@@ -55,7 +55,12 @@ from latentcgan.config import PlanParams, TimingParams, TrajectoryParams
 from latentcgan.hardware import resolve_device
 from latentcgan.motion.planner import Planner
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
-from latentcgan.planning.repair import dense_postures, joint_length, plan_ompl, warm_up_ompl
+from latentcgan.planning.repair import (
+    flange_length,
+    joint_length,
+    plan_ompl,
+    warm_up_ompl,
+)
 from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType
 from latentcgan.world.queries import Queries
 from latentcgan.world.scene import Condition, Scene
@@ -177,19 +182,6 @@ def select_queries(queries: Queries, per_pair: int | None) -> np.ndarray:
             counts[pair] += 1
             chosen.append(q)
     return np.array(chosen, dtype=int)
-
-
-def flange_length(scene: Scene, path: np.ndarray, max_step: float | None = None) -> float:
-    """Flange path length (m) of a joint path: along its waypoints (``max_step=None``: the
-    chords between the vertices' flange positions), or along the motion the robot makes, each
-    straight joint segment subdivided so that no joint moves more than ``max_step`` rad (the
-    dense check's postures: a straight joint motion bends the flange's path, so the chords
-    undercount it, the more the sparser the path)."""
-    path = np.atleast_2d(np.asarray(path, dtype=float))
-    if max_step is not None:
-        path = dense_postures(path, max_step)
-    p = scene.flange_position(path)
-    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
 
 
 @dataclass(frozen=True)

@@ -54,8 +54,9 @@ from latentcgan.planning.repair import (
     DEFAULT_RESOLUTION,
     cag_repair,
     check_candidates,
+    direct_rrtconnect,
+    flange_lengths,
     joint_length,
-    plan_ompl,
     segment_collisions,
     shorten_path,
 )
@@ -511,9 +512,7 @@ class Planner:
         with objective None and ``plan.candidate_rank: flange`` by the flange's path length
         along the waypoints (ties keep the lower index)."""
         if objective is None and self.params.candidate_rank == "flange":
-            f = self.scene.flange_position(paths.reshape(-1, 6)).reshape(len(paths), -1, 3)
-            cost = np.linalg.norm(np.diff(f, axis=1), axis=2).sum(axis=1)
-            return np.argsort(cost, kind="stable")
+            return np.argsort(flange_lengths(self.scene, paths), kind="stable")
         return candidate_order(paths, objective)
 
     def _detour_restart(self, start, goal, path, status, seed) -> tuple[np.ndarray, str, str, int]:
@@ -525,28 +524,24 @@ class Planner:
         length, straight = joint_length(path), float(np.linalg.norm(goal - start))
         if not length > p.detour_restart * straight:
             return path, status, "", 0
-        sub = plan_ompl(
+        found, checks, _ = direct_rrtconnect(
             self.scene,
             start,
             goal,
-            "rrtconnect",
             p.detour_budget_s,
             seed,
-            self.cag_options.get("range"),
+            self.dense_max_step,
             self.cag_options.get("resolution", DEFAULT_RESOLUTION),
-            simplify=True,
+            self.cag_options.get("range"),
         )
-        checks = sub.checks
-        if not sub.solved:
+        if found is None:
             return path, status, "kept", checks
-        _, seg, spent = segment_collisions(self.scene, sub.path, self.dense_max_step)
-        checks += spent
-        other = joint_length(sub.path)
-        if seg.any() or not other < length:
+        other = joint_length(found)
+        if not other < length:
             return path, status, "kept", checks
         ratio = length / max(straight, 1e-12)
         return (
-            sub.path,
+            found,
             f"direct RRT-Connect after a detour ({status}: {length:.2f} rad, {ratio:.2f} x the "
             f"straight joint distance; RRT-Connect's {other:.2f} rad)",
             "restarted",

@@ -46,9 +46,9 @@ class Coupling:
     log_slope: float
     offsets: torch.Tensor
     """(6,) where a bin's knots sit in a table row (:func:`_offsets`), made once."""
-    seq_a: tuple[torch.Tensor, torch.Tensor]
-    """``table_a``'s horizontal and vertical knots (|a|, bins + 1), each contiguous: what the
-    forward and the inverse search."""
+    seq_a: torch.Tensor
+    """``table_a``'s vertical knots (|a|, bins + 1), contiguous: what the inverse searches (the
+    forward searches ``table_a`` repeated per row with the ``b`` tables: :func:`_forward`)."""
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,7 @@ def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -
         bound,
         log_slope,
         _offsets(bins, context.device),
-        (table_a[:, :n].contiguous(), table_a[:, n : 2 * n].contiguous()),
+        table_a[:, n : 2 * n].contiguous(),
     )
 
 
@@ -202,7 +202,8 @@ def _spline(
 ) -> torch.Tensor:
     """zuko's ``MonotonicRQSTransform._call`` (``_inverse``) of x (R, C) under knot tables
     (R, C, 3 (bins + 1)) or, for one table per column, (C, 3 (bins + 1)); ``seq``: that shared
-    table's knots searched (its horizontal row forward, vertical inverse), when kept already.
+    table's searched knots (its vertical row: only :func:`_inverse` uses a shared table), kept
+    contiguous with the coupling (``Coupling.seq_a``), required with a shared table.
 
     zuko's formulas with their common terms computed once (the planner's batches are small, so
     a call costs about its number of tensor operations)."""
@@ -210,9 +211,9 @@ def _spline(
     row = 1 if inverse else 0
     shared = table.dim() == 2
     if shared:  # column-major: x.T (C, R) against the (C, .) tables
-        x = x.T.contiguous()
         if seq is None:
-            seq = table[:, row * n : (row + 1) * n].contiguous()
+            raise ValueError("a shared knot table needs its searched knots (Coupling.seq_a)")
+        x = x.T.contiguous()
         k = torch.searchsorted(seq, x) - 1  # (C, R): zuko's sum(seq < x) - 1
     else:
         seq = table[..., row * n : (row + 1) * n].contiguous()
@@ -258,13 +259,17 @@ def _join(c: Coupling, ya: torch.Tensor, yb: torch.Tensor) -> torch.Tensor:
 
 
 def _forward(c: Coupling, x: torch.Tensor) -> torch.Tensor:
-    xa = x[:, c.a]
-    ya = _spline(c.table_a, xa, c.bins, False, c.offsets, c.seq_a[0])
-    yb = _spline(_table_b(c, xa), x[:, c.b], c.bins, False, c.offsets)
-    return _join(c, ya, yb)
+    """Both halves in one spline call: forward, ``y_b`` needs ``x_a`` (given), not ``y_a``, so
+    the ``a`` table, repeated per row, joins the rows' ``b`` tables (the same knots and
+    formulas element by element, so the same bits as two calls; ~half the tensor operations:
+    G ~0.87 x the time at 200 postures)."""
+    table_b = _table_b(c, x[:, c.a])  # (R, |b|, 3 (bins + 1))
+    table_a = c.table_a.expand(len(x), -1, -1)
+    table = torch.cat((table_a, table_b) if c.a.start == 0 else (table_b, table_a), dim=1)
+    return _spline(table, x, c.bins, False, c.offsets)
 
 
 def _inverse(c: Coupling, y: torch.Tensor) -> torch.Tensor:
-    xa = _spline(c.table_a, y[:, c.a], c.bins, True, c.offsets, c.seq_a[1])
+    xa = _spline(c.table_a, y[:, c.a], c.bins, True, c.offsets, c.seq_a)
     xb = _spline(_table_b(c, xa), y[:, c.b], c.bins, True, c.offsets)
     return _join(c, xa, xb)

@@ -282,6 +282,26 @@ def dense_postures(path: np.ndarray, max_step: float = 0.01) -> np.ndarray:
     return np.concatenate([path[:1], path[seg] + frac[:, None] * delta[seg]])
 
 
+def flange_lengths(scene: Scene, paths: np.ndarray) -> np.ndarray:
+    """Flange path lengths (m) of joint paths (K, T, 6) along their waypoints: the chords
+    between the vertices' flange positions."""
+    paths = np.asarray(paths, dtype=float)
+    f = scene.flange_position(paths.reshape(-1, 6)).reshape(*paths.shape[:-1], 3)
+    return np.linalg.norm(np.diff(f, axis=-2), axis=-1).sum(axis=-1)
+
+
+def flange_length(scene: Scene, path: np.ndarray, max_step: float | None = None) -> float:
+    """Flange path length (m) of a joint path: along its waypoints (``max_step=None``: the
+    chords between the vertices' flange positions), or along the motion the robot makes, each
+    straight joint segment subdivided so that no joint moves more than ``max_step`` rad (the
+    dense check's postures: a straight joint motion bends the flange's path, so the chords
+    undercount it, the more the sparser the path)."""
+    path = np.atleast_2d(np.asarray(path, dtype=float))
+    if max_step is not None:
+        path = dense_postures(path, max_step)
+    return float(flange_lengths(scene, path[None])[0])
+
+
 def path_is_free_early(
     scene: Scene,
     path: np.ndarray,
@@ -373,6 +393,35 @@ def _shortcut(scene, path, lo, hi, resolution, seed):
     return np.concatenate([path[:lo], kept, path[hi + 1 :]]), checker.checks
 
 
+def direct_rrtconnect(
+    scene: Scene,
+    start: np.ndarray,
+    goal: np.ndarray,
+    timeout_s: float,
+    seed: int,
+    max_step: float = 0.01,
+    resolution: float = DEFAULT_RESOLUTION,
+    range: float | None = None,  # noqa: A002 - OMPL's name
+    simplify: bool = True,
+) -> tuple[np.ndarray | None, int, str]:
+    """Start over: RRT-Connect start -> goal (:func:`plan_ompl`, seeded, ``simplify``), its
+    path checked densely at ``max_step`` where OMPL's own motion checks do not already make it
+    so (a simplified path, or a finer step than ``resolution``). Returns (the path or None,
+    checks spent, OMPL's status); the last resort of :func:`cag_repair` and the planner's
+    detour restart."""
+    sub = plan_ompl(
+        scene, start, goal, "rrtconnect", timeout_s, seed, range, resolution, simplify=simplify
+    )
+    checks, ok = sub.checks, sub.solved
+    # an unsimplified OMPL path is its tree's edges, each checked by our motion validator
+    # with the dense rule (module doc): re-checking it is needed only at another step
+    if ok and (simplify or max_step < resolution):
+        _, seg, spent = segment_collisions(scene, sub.path, max_step)
+        checks += spent
+        ok = not seg.any()
+    return (sub.path if ok else None), checks, sub.status
+
+
 def cag_repair(
     scene: Scene,
     path: np.ndarray,
@@ -455,28 +504,14 @@ def cag_repair(
             return CagResult(
                 None, True, len(stretches), time.perf_counter() - t0, checks_box[0], reason
             )
-        sub = plan_ompl(
-            scene,
-            path[0],
-            path[-1],
-            "rrtconnect",
-            left,
-            seed,
-            range,
-            resolution,
-            simplify=direct_simplify,
+        found, spent, ompl_status = direct_rrtconnect(
+            scene, path[0], path[-1], left, seed, max_step, resolution, range, direct_simplify
         )
-        checks_box[0] += sub.checks
-        ok = sub.solved
-        # an unsimplified OMPL path is its tree's edges, each checked by our motion validator
-        # with the dense rule (module doc): re-checking it is needed only at another step
-        if ok and (direct_simplify or max_step < resolution):
-            _, seg, spent = segment_collisions(scene, sub.path, max_step)
-            checks_box[0] += spent
-            ok = not seg.any()
-        status = f"direct RRT-Connect after {reason}" if ok else f"{reason}; direct {sub.status}"
+        checks_box[0] += spent
+        ok = found is not None
+        status = f"direct RRT-Connect after {reason}" if ok else f"{reason}; direct {ompl_status}"
         return CagResult(
-            sub.path if ok else None,
+            found,
             True,
             len(stretches),
             time.perf_counter() - t0,
