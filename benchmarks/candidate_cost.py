@@ -1,5 +1,7 @@
 """Candidate-pass cost (issue 23, item 3): the flow's E and G through zuko against
-``planning.flow_kernel``, side by side in one process, as Table 3 times them.
+``planning.flow_kernel``, side by side in one process, as Table 3 times them; and the kernel's
+forward in one spline call per coupling (session 14) against its two calls before (``kernel,
+2 calls``: the ``a`` half under the shared table, the ``b`` half under the rows' tables).
 
 Run: ``.venv/bin/python benchmarks/candidate_cost.py [--queries 40] [--note "..."]``.
 Every ``--every``-th test query of data/queries.npz (the first ``--queries``), ``--trials`` times:
@@ -26,10 +28,11 @@ from latentcgan.experiments.timing_race import LatentTimer
 from latentcgan.files import load_npz, write_text
 from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
+from latentcgan.planning import flow_kernel as fk
 from latentcgan.world.queries import load_queries
 from latentcgan.world.scene import Condition, Scene
 
-VARIANTS = ("zuko", "kernel")
+VARIANTS = ("zuko", "kernel, 2 calls", "kernel")
 #: what was tried beside the kernel and dropped (measured while writing it, same machine)
 NOTES = """Tried and dropped: `torch.jit.trace` of the kernel per batch shape gave E (2 postures)
 1.3 -> 0.6 ms and G (200) 1.8 -> 1.4 ms, but costs 30-45 ms to trace and 70-150 ms over the
@@ -38,9 +41,40 @@ K = 16 pass's several shapes, about a second per `latentcgan plan` run. Tracing 
 path fails (its weights require grad; they would have to be detached into constants the same
 way).
 `torch.compile` not tried: its compile time (seconds) is what the one-shot CLI cannot pay.
-Not done here: the collision check of one batch beside G on the next, fewer couplings, fewer
-dense-check postures (the check column is unchanged)."""
+Not done here: the collision check of one batch beside G on the next (one core), fewer couplings.
+Session 14, measured and dropped for the check: MuJoCo's legacy libccd against its native CCD
+(`mjDSBL_NATIVECCD`): the same verdicts on 24,234 postures at margins 0 and 1 cm, the same
+time (x1.01); a coarse-to-fine (bisection) order of the dense postures: on the committed model's
+330 K = 1 lines a colliding one costs 31 checked postures already (bisection 10), a free one 612
+either way, so the median does not move. E and G cost 0.3-0.5 ms more each when a collision
+check runs between their calls (caches) than in a tight loop: the race's figures include it."""
 PARTS = ("encoder", "generator", "check")
+
+
+def two_call_forward(c, x: torch.Tensor) -> torch.Tensor:
+    """Session 13's ``flow_kernel._forward``: the ``a`` and ``b`` halves in two spline calls
+    (the same bits as the one call: ``tests/planning/test_flow_kernel.py``)."""
+    xa = x[:, c.a]
+    n = c.bins + 1
+    ya = fk._spline(c.table_a, xa, c.bins, False, c.offsets, c.table_a[:, :n].contiguous())
+    yb = fk._spline(fk._table_b(c, xa), x[:, c.b], c.bins, False, c.offsets)
+    return fk._join(c, ya, yb)
+
+
+ONE_CALL = fk._forward  # the kernel's own forward
+
+
+class forward_of:
+    """The kernel's forward while a variant runs (``kernel, 2 calls``: :func:`two_call_forward`)."""
+
+    def __init__(self, variant: str):
+        self.fn = two_call_forward if variant == "kernel, 2 calls" else ONE_CALL
+
+    def __enter__(self):
+        fk._forward = self.fn
+
+    def __exit__(self, *exc):
+        fk._forward = ONE_CALL
 
 
 def main() -> None:
@@ -63,7 +97,7 @@ def main() -> None:
     rows = list(range(0, len(queries.start), args.every))[: args.queries]
     times = {(v, m): [] for v in VARIANTS for m in ("k1", "k")}  # per trial: (enc, gen, check)
     setup = {v: [] for v in VARIANTS}
-    diff = {"latent": 0.0, "path": 0.0, "chosen": 0, "colliding": 0}
+    diff = {"latent": 0.0, "path": 0.0, "chosen": 0, "colliding": 0, "two_calls": 0}
     current = None
     for n, q in enumerate(rows):
         scene.set_condition(Condition(*map(float, queries.condition[q])))
@@ -80,27 +114,42 @@ def main() -> None:
             order = VARIANTS if (n + trial) % 2 == 0 else VARIANTS[::-1]
             for method, key in (("ours_wo_cag_k1", "k1"), ("ours_wo_cag", "k")):
                 for v in order:
-                    t = timers[v].without_cag(scene, start, goal, q, trial, method)
+                    with forward_of(v):
+                        t = timers[v].without_cag(scene, start, goal, q, trial, method)
                     d = t.detail
                     times[v, key].append([d[f"{p}_s"] for p in PARTS])
         # what the kernel changed (untimed): E's codes, the K = 1 path, the K-candidate pass
         ours = {v: timers[v].ours for v in VARIANTS}
         z = {v: ours[v].encode(start, goal).numpy() for v in VARIANTS}
         diff["latent"] = max(diff["latent"], float(np.abs(z["zuko"] - z["kernel"]).max()))
-        props = {v: ours[v].propose(start, goal, candidates=1) for v in VARIANTS}
+        props = {}
+        for v in VARIANTS:
+            with forward_of(v):
+                props[v] = ours[v].propose(start, goal, candidates=1)
         err = np.abs(props["zuko"].path - props["kernel"].path).max()
         diff["path"] = max(diff["path"], float(err))
-        props = {v: ours[v].propose(start, goal) for v in VARIANTS}
+        two = props["kernel, 2 calls"].path
+        diff["two_calls"] += not np.array_equal(two, props["kernel"].path)
+        for v in VARIANTS:
+            with forward_of(v):
+                props[v] = ours[v].propose(start, goal)
+        two = props["kernel, 2 calls"]
+        diff["two_calls"] += not (
+            two.chosen == props["kernel"].chosen
+            and np.array_equal(two.colliding, props["kernel"].colliding)
+            and (two.path is None) == (props["kernel"].path is None)
+            and (two.path is None or np.array_equal(two.path, props["kernel"].path))
+        )
         diff["chosen"] += props["zuko"].chosen != props["kernel"].chosen
         diff["colliding"] += not np.array_equal(props["zuko"].colliding, props["kernel"].colliding)
         if props["zuko"].path is not None and props["kernel"].path is not None:
             err = np.abs(props["zuko"].path - props["kernel"].path).max()
             diff["path"] = max(diff["path"], float(err))
-    write_text(args.out, report(times, setup, diff, rows, args, timing.candidates))
+    write_text(args.out, report(times, setup, diff, rows, args, timing.candidates, timing.steps))
     print(open(args.out).read())
 
 
-def report(times, setup, diff, rows, args, k: int) -> str:
+def report(times, setup, diff, rows, args, k: int, steps: int) -> str:
     lines = [
         "# Candidate-pass cost: the flow's E and G through zuko and through the kernel",
         "",
@@ -108,15 +157,17 @@ def report(times, setup, diff, rows, args, k: int) -> str:
         "",
         f"`benchmarks/candidate_cost.py --queries {args.queries} --every {args.every} "
         f"--trials {args.trials}`: {len(rows)} test queries (every {args.every}-th), "
-        f"{args.trials} trials each, both variants in one process, the order alternating; "
+        f"{args.trials} trials each, the variants in one process, the order alternating; "
         "Ours w/o CAG as the timing race times it (`LatentTimer.without_cag`). "
         "ms per query, mean (median).",
         "",
-        "| K | E and G | encoder | generator | check | total | total / zuko's |",
-        "|---|---|---|---|---|---|---|",
+        "| K | E and G | encoder | generator | check | total | total / zuko's | generator / "
+        "2 calls' |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for key, label in (("k1", "1"), ("k", str(k))):
         base = np.asarray(times["zuko", key]).sum(axis=1).mean()
+        gen_two = np.asarray(times["kernel, 2 calls", key])[:, 1].mean()
         for v in VARIANTS:
             a = 1e3 * np.asarray(times[v, key])
             cells = [f"{a[:, i].mean():.2f} ({np.median(a[:, i]):.2f})" for i in range(3)]
@@ -124,8 +175,14 @@ def report(times, setup, diff, rows, args, k: int) -> str:
             ratio = total.mean() / (1e3 * base)
             lines.append(
                 f"| {label} | {v} | {' | '.join(cells)} | {total.mean():.2f} "
-                f"({np.median(total):.2f}) | {ratio:.2f} |"
+                f"({np.median(total):.2f}) | {ratio:.2f} | {a[:, 1].mean() / (1e3 * gen_two):.2f} |"
             )
+    per = 1e6 * np.asarray(times["kernel", "k1"])[:, 1].mean() / steps
+    lines += [
+        "",
+        f"G's cost per posture, the kernel at K = 1 (one {steps}-waypoint line, the candidate "
+        f"curve built in the clock): {per:.1f} µs.",
+    ]
     s = {v: 1e3 * np.asarray(setup[v]) for v in VARIANTS}
     lines += [
         "",
@@ -136,7 +193,8 @@ def report(times, setup, diff, rows, args, k: int) -> str:
         f"max |E(start, goal)| difference {diff['latent']:.1e} (latent cube), max generated "
         f"path difference {diff['path']:.1e} rad (K = 1 and the chosen K = {k} candidate); "
         f"queries with another chosen candidate: {diff['chosen']}, with other collision counts: "
-        f"{diff['colliding']} (of {len(rows)}).",
+        f"{diff['colliding']} (of {len(rows)}). The forward in one spline call against two: "
+        f"{diff['two_calls']} of {2 * len(rows)} K = 1 and K = {k} passes differ in any bit.",
         "",
         NOTES.replace("\n", " "),
         "",
