@@ -107,7 +107,8 @@ variants:
   flow_pathdistill:
     steps: 6000
     # issue 24, session 13: 3x the path weight fits the targets closer (flow-p300: Table 1 test
-    # 40.0 -> 44.8 %; with the 256-candidate targets below, flow-p300c256: 50.3 %)
+    # 40.0 -> 44.8 %; with the 256-candidate targets below, flow-p300c256: 50.3 %; with 1,024,
+    # flow-p300c1024: 51.5 %)
     lambda_path: 300.0
     # issue 22: G meets the target curves at random t (one per stratum), not only at their 17
     # points, so the lines have no sharp bends between them (train.path_sampling in config.py)
@@ -130,9 +131,10 @@ path_targets:
   per_condition: 6
   rounds: 9
   seed: 100
-  # 256 shared candidate controls per region pair (64 before, issue 24, session 13): 5,461 targets,
-  # 73.3 % of the 7,452 queries (64: 4,162, 55.9 %); path_targets ~13 min on one core
-  candidates: 256
+  # 1,024 shared candidate controls per region pair (issue 24, session 14: flow-p300c1024, Table 1
+  # test 50.3 -> 51.5 %, K = 16 densely free 81.2 -> 90.6 %): 6,256 targets, 84.0 % of the 7,452
+  # queries (256: 5,461, 73.3 %; 64: 4,162, 55.9 %); path_targets ~45 min on one core
+  candidates: 1024
   steps: 200
   points: 17
   max_conditions: null
