@@ -1,7 +1,8 @@
 """Candidate-pass cost (issue 23, item 3): the flow's E and G through zuko against
 ``planning.flow_kernel``, side by side in one process, as Table 3 times them; and the kernel's
-forward in one spline call per coupling (session 14) against its two calls before (``kernel,
-2 calls``: the ``a`` half under the shared table, the ``b`` half under the rows' tables).
+E of start and goal in NumPy, float64 (``FlowKernel.encode_array``, session 15) against its
+tensor E before (``kernel, tensor E``). (Session 14 compared the forward in one spline call
+with two here: the same bits, G x0.89; reports/candidate_cost.md of that commit.)
 
 Run: ``.venv/bin/python benchmarks/candidate_cost.py [--queries 40] [--note "..."]``.
 Every ``--every``-th test query of data/queries.npz (the first ``--queries``), ``--trials`` times:
@@ -18,6 +19,7 @@ condition, with and without the kernel. Writes ``reports/candidate_cost.md``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -28,11 +30,10 @@ from latentcgan.experiments.timing_race import LatentTimer
 from latentcgan.files import load_npz, write_text
 from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
-from latentcgan.planning import flow_kernel as fk
 from latentcgan.world.queries import load_queries
 from latentcgan.world.scene import Condition, Scene
 
-VARIANTS = ("zuko", "kernel, 2 calls", "kernel")
+VARIANTS = ("zuko", "kernel, tensor E", "kernel")
 #: what was tried beside the kernel and dropped (measured while writing it, same machine)
 NOTES = """Tried and dropped: `torch.jit.trace` of the kernel per batch shape gave E (2 postures)
 1.3 -> 0.6 ms and G (200) 1.8 -> 1.4 ms, but costs 30-45 ms to trace and 70-150 ms over the
@@ -51,30 +52,11 @@ check runs between their calls (caches) than in a tight loop: the race's figures
 PARTS = ("encoder", "generator", "check")
 
 
-def two_call_forward(c, x: torch.Tensor) -> torch.Tensor:
-    """Session 13's ``flow_kernel._forward``: the ``a`` and ``b`` halves in two spline calls
-    (the same bits as the one call: ``tests/planning/test_flow_kernel.py``)."""
-    xa = x[:, c.a]
-    n = c.bins + 1
-    ya = fk._spline(c.table_a, xa, c.bins, False, c.offsets, c.table_a[:, :n].contiguous())
-    yb = fk._spline(fk._table_b(c, xa), x[:, c.b], c.bins, False, c.offsets)
-    return fk._join(c, ya, yb)
-
-
-ONE_CALL = fk._forward  # the kernel's own forward
-
-
-class forward_of:
-    """The kernel's forward while a variant runs (``kernel, 2 calls``: :func:`two_call_forward`)."""
-
-    def __init__(self, variant: str):
-        self.fn = two_call_forward if variant == "kernel, 2 calls" else ONE_CALL
-
-    def __enter__(self):
-        fk._forward = self.fn
-
-    def __exit__(self, *exc):
-        fk._forward = ONE_CALL
+def tensor_e(timer) -> None:
+    """Session 14's E for a timer's planner at its condition: the kernel without its NumPy
+    arrays, so ``Planner.encode`` takes the tensor kernel (``FlowKernel.encode``)."""
+    ours = timer.ours
+    ours._kernel = dataclasses.replace(ours._kernel, arrays=())
 
 
 def main() -> None:
@@ -97,7 +79,8 @@ def main() -> None:
     rows = list(range(0, len(queries.start), args.every))[: args.queries]
     times = {(v, m): [] for v in VARIANTS for m in ("k1", "k")}  # per trial: (enc, gen, check)
     setup = {v: [] for v in VARIANTS}
-    diff = {"latent": 0.0, "path": 0.0, "chosen": 0, "colliding": 0, "two_calls": 0}
+    diff = {"latent": 0.0, "path": 0.0, "chosen": 0, "colliding": 0}
+    diff.update({"tensor_latent": 0.0, "tensor_path": 0.0, "tensor_passes": 0})
     current = None
     for n, q in enumerate(rows):
         scene.set_condition(Condition(*map(float, queries.condition[q])))
@@ -106,6 +89,7 @@ def main() -> None:
             for v in VARIANTS:
                 timers[v].set_condition(depth[current])
                 setup[v].append(timers[v].ours.condition_s)
+            tensor_e(timers["kernel, tensor E"])
         start, goal = queries.start[q], queries.goal[q]
         if n == 0:  # warm-up outside the record (first torch calls)
             for v in VARIANTS:
@@ -114,37 +98,36 @@ def main() -> None:
             order = VARIANTS if (n + trial) % 2 == 0 else VARIANTS[::-1]
             for method, key in (("ours_wo_cag_k1", "k1"), ("ours_wo_cag", "k")):
                 for v in order:
-                    with forward_of(v):
-                        t = timers[v].without_cag(scene, start, goal, q, trial, method)
+                    t = timers[v].without_cag(scene, start, goal, q, trial, method)
                     d = t.detail
                     times[v, key].append([d[f"{p}_s"] for p in PARTS])
         # what the kernel changed (untimed): E's codes, the K = 1 path, the K-candidate pass
         ours = {v: timers[v].ours for v in VARIANTS}
         z = {v: ours[v].encode(start, goal).numpy() for v in VARIANTS}
         diff["latent"] = max(diff["latent"], float(np.abs(z["zuko"] - z["kernel"]).max()))
-        props = {}
-        for v in VARIANTS:
-            with forward_of(v):
-                props[v] = ours[v].propose(start, goal, candidates=1)
-        err = np.abs(props["zuko"].path - props["kernel"].path).max()
-        diff["path"] = max(diff["path"], float(err))
-        two = props["kernel, 2 calls"].path
-        diff["two_calls"] += not np.array_equal(two, props["kernel"].path)
-        for v in VARIANTS:
-            with forward_of(v):
-                props[v] = ours[v].propose(start, goal)
-        two = props["kernel, 2 calls"]
-        diff["two_calls"] += not (
-            two.chosen == props["kernel"].chosen
-            and np.array_equal(two.colliding, props["kernel"].colliding)
-            and (two.path is None) == (props["kernel"].path is None)
-            and (two.path is None or np.array_equal(two.path, props["kernel"].path))
-        )
-        diff["chosen"] += props["zuko"].chosen != props["kernel"].chosen
-        diff["colliding"] += not np.array_equal(props["zuko"].colliding, props["kernel"].colliding)
-        if props["zuko"].path is not None and props["kernel"].path is not None:
-            err = np.abs(props["zuko"].path - props["kernel"].path).max()
-            diff["path"] = max(diff["path"], float(err))
+        err = float(np.abs(z["kernel, tensor E"] - z["kernel"]).max())
+        diff["tensor_latent"] = max(diff["tensor_latent"], err)
+        for k in (1, None):
+            props = {v: ours[v].propose(start, goal, candidates=k) for v in VARIANTS}
+            a, b = props["kernel, tensor E"], props["kernel"]
+            diff["tensor_passes"] += not (
+                a.chosen == b.chosen
+                and np.array_equal(a.colliding, b.colliding)
+                and (a.path is None) == (b.path is None)
+            )
+            if a.path is not None and b.path is not None:
+                err = float(np.abs(a.path - b.path).max())
+                diff["tensor_path"] = max(diff["tensor_path"], err)
+            if k is not None:
+                continue
+            diff["chosen"] += props["zuko"].chosen != props["kernel"].chosen
+            diff["colliding"] += not np.array_equal(
+                props["zuko"].colliding, props["kernel"].colliding
+            )
+        for prop in (props, {v: ours[v].propose(start, goal, candidates=1) for v in VARIANTS}):
+            if prop["zuko"].path is not None and prop["kernel"].path is not None:
+                err = np.abs(prop["zuko"].path - prop["kernel"].path).max()
+                diff["path"] = max(diff["path"], float(err))
     write_text(args.out, report(times, setup, diff, rows, args, timing.candidates, timing.steps))
     print(open(args.out).read())
 
@@ -161,21 +144,22 @@ def report(times, setup, diff, rows, args, k: int, steps: int) -> str:
         "Ours w/o CAG as the timing race times it (`LatentTimer.without_cag`). "
         "ms per query, mean (median).",
         "",
-        "| K | E and G | encoder | generator | check | total | total / zuko's | generator / "
-        "2 calls' |",
+        "| K | E and G | encoder | generator | check | total | total / zuko's | encoder / "
+        "tensor E's |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for key, label in (("k1", "1"), ("k", str(k))):
         base = np.asarray(times["zuko", key]).sum(axis=1).mean()
-        gen_two = np.asarray(times["kernel, 2 calls", key])[:, 1].mean()
+        enc_tensor = np.asarray(times["kernel, tensor E", key])[:, 0].mean()
         for v in VARIANTS:
             a = 1e3 * np.asarray(times[v, key])
             cells = [f"{a[:, i].mean():.2f} ({np.median(a[:, i]):.2f})" for i in range(3)]
             total = a.sum(axis=1)
             ratio = total.mean() / (1e3 * base)
+            enc = a[:, 0].mean() / (1e3 * enc_tensor)
             lines.append(
                 f"| {label} | {v} | {' | '.join(cells)} | {total.mean():.2f} "
-                f"({np.median(total):.2f}) | {ratio:.2f} | {a[:, 1].mean() / (1e3 * gen_two):.2f} |"
+                f"({np.median(total):.2f}) | {ratio:.2f} | {enc:.2f} |"
             )
     per = 1e6 * np.asarray(times["kernel", "k1"])[:, 1].mean() / steps
     lines += [
@@ -193,8 +177,10 @@ def report(times, setup, diff, rows, args, k: int, steps: int) -> str:
         f"max |E(start, goal)| difference {diff['latent']:.1e} (latent cube), max generated "
         f"path difference {diff['path']:.1e} rad (K = 1 and the chosen K = {k} candidate); "
         f"queries with another chosen candidate: {diff['chosen']}, with other collision counts: "
-        f"{diff['colliding']} (of {len(rows)}). The forward in one spline call against two: "
-        f"{diff['two_calls']} of {2 * len(rows)} K = 1 and K = {k} passes differ in any bit.",
+        f"{diff['colliding']} (of {len(rows)}). E in NumPy (float64) against the tensor E: "
+        f"max |E(start, goal)| difference {diff['tensor_latent']:.1e}, max path difference "
+        f"{diff['tensor_path']:.1e} rad; {diff['tensor_passes']} of {2 * len(rows)} K = 1 and "
+        f"K = {k} passes with another chosen candidate or other collision counts.",
         "",
         NOTES.replace("\n", " "),
         "",

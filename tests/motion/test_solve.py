@@ -32,6 +32,31 @@ def test_rrtconnect_query_gives_a_verified_exportable_trajectory(condition):
     assert len(export_bytes(scene, sol.trajectory, ExportInfo("rrtconnect"), params)) > 10_000
 
 
+def test_the_summary_says_a_direct_restart_started_over_and_a_repair_repaired():
+    """Session 15: a latent plan whose policy went straight to RRT-Connect printed "repaired N
+    colliding stretch(es)"; it repaired nothing and says so."""
+    import dataclasses
+
+    scene = Scene(CORNERS[0])
+    start, goal = sample_region_postures(scene, ["bottom", "right"], np.random.default_rng(3))
+    sol = solve_query(scene, start, goal, "rrtconnect", params=PlanParams(timeout_s=20.0))
+    direct = dataclasses.replace(
+        sol,
+        planner="latent",
+        cag_repaired=True,
+        cag_stretches=3,
+        plan_status="direct RRT-Connect after 3 stretches spanning 0.67 rad",
+    )
+    line = next(x for x in direct.summary().splitlines() if x.startswith("CAG:"))
+    assert "started over (direct RRT-Connect after 3 stretches" in line
+    assert "had 3 colliding stretch(es)" in line and "repaired" not in line
+    repaired = dataclasses.replace(direct, plan_status="repaired")
+    line = next(x for x in repaired.summary().splitlines() if x.startswith("CAG:"))
+    assert "repaired 3 colliding stretch(es) with RRT-Connect" in line
+    free = dataclasses.replace(direct, cag_repaired=False, cag_stretches=0, plan_status="free")
+    assert "nothing to repair" in free.summary()
+
+
 def test_solve_refuses_a_colliding_goal_and_a_latent_query_without_model():
     scene = Scene(CORNERS[0])
     start = sample_region_postures(scene, ["left"], np.random.default_rng(0))[0]

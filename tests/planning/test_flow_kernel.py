@@ -12,6 +12,7 @@ from latentcgan.learning.models import FlowEncoder, build_model
 from latentcgan.motion.planner import Planner
 from latentcgan.planning.flow_kernel import flow_kernel
 from latentcgan.planning.latent import condition_gates
+from latentcgan.world.scene import scale_joints
 
 FLOW = ModelParams(
     conv_channels=(2,) * 5,
@@ -66,6 +67,13 @@ def test_the_kernel_gives_zukos_g_and_e_to_float32_rounding():
     with torch.no_grad():
         assert (kernel64.generate(z.double()) - exact_g).abs().max() < 1e-10
         assert (kernel64.encode(z.double()) - exact_e).abs().max() < 1e-10
+    # E in NumPy (the planner's E of start and goal) runs in float64 on the folded constants'
+    # exact values: zuko's E to float64 rounding when the context is the float64 one, and
+    # within float32 rounding of it from the float32 context
+    exact_np = exact_e.numpy()
+    assert np.abs(kernel64.encode_array(z.double().numpy()) - exact_np).max() < 1e-10
+    assert np.abs(kernel.encode_array(z.numpy()) - exact_np).max() < 1e-4
+    assert np.abs(kernel.encode_array(z.numpy()[:2]) - exact_np[:2]).max() < 1e-4  # 2 rows
 
 
 def test_the_planner_uses_the_kernel_for_a_flow_model_alone():
@@ -80,6 +88,11 @@ def test_the_planner_uses_the_kernel_for_a_flow_model_alone():
     goal = np.array([-0.6, -1.6, 1.5, -1.2, -1.6, 0.9])
     z_fast, z_slow = fast.encode(start, goal), slow.encode(start, goal)
     assert torch.allclose(z_fast, z_slow, atol=1e-5) and not z_fast.requires_grad
+    assert z_fast.dtype == torch.float32 and z_fast.shape == (2, 6)
+    # the planner's E is the kernel's NumPy inverse
+    x = scale_joints(np.stack([start, goal]))
+    expected = np.clip(fast._kernel.encode_array(x), 0.0, 1.0).astype(np.float32)
+    assert np.array_equal(z_fast.numpy(), expected)
     latent = torch.rand(3, 5, 6, generator=torch.Generator().manual_seed(0))
     np.testing.assert_allclose(fast.generate(latent), slow.generate(latent), atol=1e-4)
     mlp = build_model(ModelParams(trunk=(8,) * 7, conv_channels=(2,) * 5, obs_width=8), seed=0)

@@ -143,6 +143,7 @@ def export_samples(
                         "stages": sol.stages,
                         "cag_repaired": sol.cag_repaired,
                         "cag_stretches": sol.cag_stretches,
+                        "plan_status": sol.plan_status,
                         "duration_s": round(t.duration, 6),
                         "samples": len(t.time),
                         "curve": t.curve,
@@ -174,7 +175,10 @@ def export_samples(
         "export/trajectories": len(entries),
         "export/exported": len(ok),
         "export/failed": len(entries) - len(ok),
-        "export/cag_repaired": sum(bool(e["cag_repaired"]) for e in ok),
+        "export/cag_repaired": sum(
+            bool(e["cag_repaired"]) and not e["plan_status"].startswith("direct") for e in ok
+        ),
+        "export/direct_restarts": sum(e["plan_status"].startswith("direct") for e in ok),
         "export/planning_ms_mean": 1e3 * float(np.mean(planning_s)) if planning_s else None,
         "export/toppra_ms_mean": 1e3 * float(np.mean(timing_s)) if timing_s else None,
         "export/duration_s_mean": float(np.mean([e["duration_s"] for e in ok])) if ok else None,

@@ -249,7 +249,13 @@ class Planner:
     # ------------------------------------------------------------------------------ queries
     def encode(self, start, goal) -> torch.Tensor:
         """(2, 6) latent codes of start and goal in one E call (scaled joints without a model)."""
-        x = torch.as_tensor(scale_joints(np.stack([start, goal])), dtype=torch.float32)
+        scaled = scale_joints(np.stack([start, goal]))
+        if self.model is not None and self._kernel is not None and self._kernel.arrays:
+            # E of two postures in NumPy, float64 (flow_kernel.FlowKernel.encode_array): at this
+            # size a tensor operation's fixed cost is all of it (issue 23, session 15)
+            z = self._kernel.encode_array(scaled)
+            return torch.from_numpy(np.clip(z, 0.0, 1.0).astype(np.float32))
+        x = torch.as_tensor(scaled, dtype=torch.float32)
         if self.model is None:
             return x.clamp(0.0, 1.0)
         gates = self._gates["encoder"]

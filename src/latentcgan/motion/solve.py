@@ -67,6 +67,9 @@ class Solution:
     min_clearance: float  # over the samples, robot-shelf distance (m), saturated at 0.15
     cag_repaired: bool | None = None  # None: planner without CAG (rrtconnect)
     cag_stretches: int = 0
+    plan_status: str = ""
+    """The latent planner's ``PlanResult.status`` ("free", "repaired", "direct RRT-Connect
+    after ..."); empty for rrtconnect."""
     latent_path: np.ndarray | None = None  # (T, 6) in [0, 1]^6 for the latent planner
     extra: dict[str, str] = field(default_factory=dict)
     clearance_margin: float = 0.0  # m, kept by every sample to shelf, floor and pedestal
@@ -77,6 +80,13 @@ class Solution:
         t = self.trajectory
         if self.cag_repaired is None:
             cag = "not used (rrtconnect)" if self.planner == "rrtconnect" else "not needed"
+        elif self.plan_status.startswith("direct"):  # no repair: the planner started over
+            colliding = (
+                f"; the generated path had {self.cag_stretches} colliding stretch(es)"
+                if self.cag_stretches
+                else ""
+            )
+            cag = f"started over ({self.plan_status}{colliding})"
         elif self.cag_repaired:
             cag = f"repaired {self.cag_stretches} colliding stretch(es) with RRT-Connect"
         else:
@@ -184,7 +194,7 @@ def solve_query(
             raise PlanningError(f"RRT-Connect found no path: {result.status}")
         path, planning_s = result.path, result.time_s
         stages = ["RRT-Connect (OMPL, simplified)"]
-        cag_repaired, stretches = None, 0
+        cag_repaired, stretches, plan_status = None, 0, ""
     else:
         if latent_planner is None:
             if model is None or depth is None:
@@ -238,7 +248,7 @@ def solve_query(
         if plan.seconds.get("smooth", 0.0) > 0:
             stages.append(f"jerk-smoothed (joint space, weight {params.jerk_smoothing:g})")
         path, planning_s = plan.path, plan.planning_s
-        cag_repaired, stretches = plan.repaired, plan.stretches
+        cag_repaired, stretches, plan_status = plan.repaired, plan.stretches, plan.status
         if k == 0:  # nothing was generated, nothing repaired
             cag_repaired = None
         latent = plan.latent_path
@@ -295,6 +305,7 @@ def solve_query(
         min_clearance=clearance,
         cag_repaired=cag_repaired,
         cag_stretches=stretches,
+        plan_status=plan_status,
         latent_path=latent,
         extra=extra,
         clearance_margin=margin,

@@ -17,6 +17,12 @@ spline formulas (zuko's, term by term). The same function as zuko's to float32 r
 folded sums add in another order: ~1e-7 in the cube); ``tests/planning/test_flow_kernel.py``.
 No gradient: the optimiser keeps zuko's path. Anything else than that structure: ``None``
 (callers keep zuko).
+
+E runs on two postures per query (start and goal), where a tensor operation's fixed cost is all
+of it: :meth:`FlowKernel.encode_array` is the same inverse in NumPy, in float64 on the folded
+constants' exact values (:class:`InverseArrays`), so it is zuko's E to float64 rounding, and
+cheaper than the tensor kernel at that size (``benchmarks/candidate_cost.py``; issue 23, session
+15). G keeps the tensor kernel: at 200 postures and more NumPy's gathers cost more than torch's.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -52,12 +59,34 @@ class Coupling:
 
 
 @dataclass(frozen=True)
+class InverseArrays:
+    """One coupling at one condition as float64 NumPy arrays, for :func:`_inverse_array`."""
+
+    a: slice
+    b: slice
+    table_a: np.ndarray
+    """(|a|, 3 (bins + 1)) the ``a`` splines' knots."""
+    seq_a: np.ndarray
+    """(|a|, bins + 1) their vertical knots (what the inverse searches)."""
+    layers: tuple[tuple[np.ndarray, np.ndarray], ...]
+    """(weight transposed (in, out), bias (out,)) of the reduced hyper network."""
+    bins: int
+    bound: float
+    log_slope: float
+    offsets: np.ndarray
+    columns: np.ndarray
+    """(|a|, 1) column indices for the shared table's gather."""
+
+
+@dataclass(frozen=True)
 class FlowKernel:
     """G and E of a ``FlowGenerator`` at one condition (see the module doc)."""
 
     couplings: tuple[Coupling, ...]
     bound: float
     """``FlowGenerator.BOUND``: the cube [0, 1] is mapped onto [-bound, bound]."""
+    arrays: tuple[InverseArrays, ...] = ()
+    """The couplings for :meth:`encode_array` (float64, exact constants)."""
 
     def generate(self, z: torch.Tensor) -> torch.Tensor:
         """G(z, c) (N, 6) in the scaled joint cube for latents z (N, 6): ``forward_features``."""
@@ -78,6 +107,14 @@ class FlowKernel:
             u = _inverse(c, u)
         return 0.5 * (u / self.bound + 1.0)
 
+    def encode_array(self, x: np.ndarray) -> np.ndarray:
+        """E(x, c) (N, 6) float64 for scaled postures x (N, 6): :meth:`encode` in NumPy on the
+        exact constants (zuko's E to float64 rounding; the planner's E of start and goal)."""
+        u = self.bound * (2.0 * np.asarray(x, dtype=np.float64) - 1.0)
+        for c in reversed(self.arrays):
+            u = _inverse_array(c, u)
+        return 0.5 * (u / self.bound + 1.0)
+
 
 def flow_kernel(generator: torch.nn.Module, gates: list[torch.Tensor]) -> FlowKernel | None:
     """The kernel of ``generator`` (a ``models.FlowGenerator``) at the condition whose features
@@ -93,7 +130,7 @@ def flow_kernel(generator: torch.nn.Module, gates: list[torch.Tensor]) -> FlowKe
     bound = getattr(generator, "BOUND", None)
     if transform is None or bound is None or len(gates) != 1 or gates[0].shape[0] != 1:
         return None
-    couplings = []
+    couplings, arrays = [], []
     with torch.no_grad():
         for t in getattr(transform, "transforms", ()):
             univariate = getattr(t, "univariate", None)
@@ -107,16 +144,19 @@ def flow_kernel(generator: torch.nn.Module, gates: list[torch.Tensor]) -> FlowKe
                 isinstance(m, torch.nn.ReLU) for m in layers[1::2]
             ):
                 return None
-            coupling = _coupling(t, linears, gates[0], dict(univariate.keywords), float(bound))
-            if coupling is None:
+            made = _coupling(t, linears, gates[0], dict(univariate.keywords), float(bound))
+            if made is None:
                 return None
-            couplings.append(coupling)
+            couplings.append(made[0])
+            arrays.append(made[1])
     if not couplings:
         return None
-    return FlowKernel(tuple(couplings), float(bound))
+    return FlowKernel(tuple(couplings), float(bound), tuple(arrays))
 
 
-def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -> Coupling | None:
+def _coupling(
+    t, linears, context: torch.Tensor, keywords: dict, bound: float
+) -> tuple[Coupling, InverseArrays] | None:
     features = int(t.order.numel())
     group = t.order.tolist()  # 0: the splines see the condition alone, 1: also x_a
     a = [i for i in range(features) if group[i] == 0]
@@ -139,7 +179,7 @@ def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -
     seen[:features] = True  # the inputs (then units) that see x
     if linears[0].mask[:, b].any():
         return None  # x_b must reach nothing in its own coupling
-    reduced = []
+    reduced, exact = [], []
     for i, lin in enumerate(linears):
         w, b64 = (lin.mask * lin.weight).detach().double(), lin.bias.detach().double()
         depends = lin.mask[:, seen].any(dim=1)
@@ -152,15 +192,32 @@ def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -
         if i < len(linears) - 1:
             out = out.relu()
         reduced.append((weight, bias[None].to(dtype).contiguous()))
+        w64 = w[depends][:, cols]
+        exact.append((w64.T.contiguous().cpu().numpy(), bias.cpu().numpy()))
         h, seen = out, depends
     # output rows: feature-major, ``total`` parameters each; those of b see x_a, those of a not
     rows = seen.reshape(features, total)
     if not (rows[b].all() and not rows[a].any()):
         return None
     phi_a = h[0].reshape(features, total)[a]  # (|a|, total) constant
-    table_a = _table(phi_a, bins, bound, log_slope).to(dtype)  # (|a|, 3 (bins + 1))
+    table_a64 = _table(phi_a, bins, bound, log_slope)  # (|a|, 3 (bins + 1)), float64
+    table_a = table_a64.to(dtype)
     n = bins + 1
-    return Coupling(
+    a_slice, b_slice = slice(a[0], a[-1] + 1), slice(b[0], b[-1] + 1)
+    table_np = table_a64.cpu().numpy()
+    arrays = InverseArrays(
+        a_slice,
+        b_slice,
+        table_np,
+        np.ascontiguousarray(table_np[:, n : 2 * n]),
+        tuple(exact),
+        bins,
+        bound,
+        log_slope,
+        np.array([0, 1, n, n + 1, 2 * n, 2 * n + 1]),
+        np.arange(len(a))[:, None],
+    )
+    coupling = Coupling(
         slice(a[0], a[-1] + 1),
         slice(b[0], b[-1] + 1),
         table_a,
@@ -171,6 +228,7 @@ def _coupling(t, linears, context: torch.Tensor, keywords: dict, bound: float) -
         _offsets(bins, context.device),
         table_a[:, n : 2 * n].contiguous(),
     )
+    return coupling, arrays
 
 
 def _table(phi: torch.Tensor, bins: int, bound: float, log_slope: float) -> torch.Tensor:
@@ -273,3 +331,61 @@ def _inverse(c: Coupling, y: torch.Tensor) -> torch.Tensor:
     xa = _spline(c.table_a, y[:, c.a], c.bins, True, c.offsets, c.seq_a)
     xb = _spline(_table_b(c, xa), y[:, c.b], c.bins, True, c.offsets)
     return _join(c, xa, xb)
+
+
+# ------------------------------------------------------------------------- E in NumPy (float64)
+def _table_array(phi: np.ndarray, bins: int, bound: float, log_slope: float) -> np.ndarray:
+    """:func:`_table` in NumPy: (..., f, 3 (bins + 1)) knots from (..., f, 3 bins - 1)."""
+    wh, derivatives = phi[..., : 2 * bins], phi[..., 2 * bins :]
+    wh = wh / (1 + np.abs(wh * (2 / log_slope)))
+    derivatives = derivatives / (1 + np.abs(derivatives * (1 / log_slope)))
+    wh = wh.reshape(*wh.shape[:-1], 2, bins)
+    e = np.exp(wh - wh.max(axis=-1, keepdims=True))  # softmax, as torch's: max subtracted
+    knots = np.zeros((*wh.shape[:-1], bins + 1))
+    np.cumsum(e / e.sum(axis=-1, keepdims=True), axis=-1, out=knots[..., 1:])
+    knots = knots * (2 * bound) - bound  # (..., f, 2, bins + 1)
+    slopes = np.ones((*derivatives.shape[:-1], bins + 1))
+    slopes[..., 1:-1] = np.exp(derivatives)
+    return np.concatenate((knots.reshape(*knots.shape[:-2], -1), slopes), axis=-1)
+
+
+def _spline_inverse_array(
+    c: InverseArrays, table: np.ndarray, y: np.ndarray, seq: np.ndarray | None = None
+) -> np.ndarray:
+    """:func:`_spline`'s inverse in NumPy: y (R, C) under tables (R, C, 3 (bins + 1)) or the
+    shared (C, 3 (bins + 1)) with its searched knots ``seq`` (C, bins + 1). Written for a few
+    rows: flat gathers, no axis juggling (each NumPy call costs ~1 us here)."""
+    n = c.bins + 1
+    r, cols = y.shape
+    if seq is None:
+        seq = table[..., n : 2 * n]
+    k = (seq < y[..., None]).sum(axis=-1) - 1  # (R, C): zuko's sum(seq < y) - 1
+    inside = np.minimum(np.maximum(k, 0), c.bins - 1)
+    if table.ndim == 2:  # shared: row j of the table for column j
+        index = (np.arange(cols) * (3 * n) + inside)[..., None] + c.offsets
+    else:
+        index = (np.arange(r * cols).reshape(r, cols) * (3 * n) + inside)[..., None] + c.offsets
+    knots = table.reshape(-1)[index]  # (R, C, 6)
+    x0, x1, y0, y1, d0, d1 = (knots[..., j] for j in range(6))
+    dx, dy = x1 - x0, y1 - y0
+    s = dy / dx
+    y_ = y - y0
+    e = y_ * (d0 + d1 - 2 * s)
+    a = dy * (s - d0) + e
+    b = dy * d0 - e
+    q = s * y_
+    out = x0 + 2 * q / (b + np.sqrt(b * b + 4 * a * q)) * dx
+    return np.where(inside == k, out, y)
+
+
+def _inverse_array(c: InverseArrays, y: np.ndarray) -> np.ndarray:
+    xa = _spline_inverse_array(c, c.table_a, y[:, c.a], c.seq_a)
+    h = xa
+    last = len(c.layers) - 1
+    for i, (w, bias) in enumerate(c.layers):
+        h = h @ w + bias
+        if i < last:
+            np.maximum(h, 0.0, out=h)
+    table_b = _table_array(h.reshape(len(h), -1, 3 * c.bins - 1), c.bins, c.bound, c.log_slope)
+    xb = _spline_inverse_array(c, table_b, y[:, c.b])
+    return np.concatenate((xa, xb) if c.a.start == 0 else (xb, xa), axis=1)
