@@ -124,8 +124,7 @@ def main() -> None:
                 for lo, hi in CLEARANCE
             ],
             "by_error": [
-                _bucket(free, max_err, (max_err >= lo) & (max_err < hi), lo, hi)
-                for lo, hi in ERROR
+                _bucket(free, max_err, (max_err >= lo) & (max_err < hi), lo, hi) for lo, hi in ERROR
             ],
             "seconds": time.perf_counter() - t0,
         }
@@ -173,8 +172,7 @@ def report(doc: dict, args) -> str:
     ]
     for name, r in doc["models"].items():
         lines.append(
-            f"| {name} | {r['free_pct']:.1f} | {r['max_err_median']:.3f} | "
-            f"{r['rms_median']:.3f} |"
+            f"| {name} | {r['free_pct']:.1f} | {r['max_err_median']:.3f} | {r['rms_median']:.3f} |"
         )
     for key, title, unit in (
         ("by_clearance", "the target curve's clearance to the shelf", "m"),
