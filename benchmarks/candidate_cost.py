@@ -107,8 +107,11 @@ def main() -> None:
         diff["latent"] = max(diff["latent"], float(np.abs(z["zuko"] - z["kernel"]).max()))
         err = float(np.abs(z["kernel, tensor E"] - z["kernel"]).max())
         diff["tensor_latent"] = max(diff["tensor_latent"], err)
-        for k in (1, None):
-            props = {v: ours[v].propose(start, goal, candidates=k) for v in VARIANTS}
+        # the K = 1 pass and the K-candidate pass of every variant, once each
+        passes = [
+            {v: ours[v].propose(start, goal, candidates=k) for v in VARIANTS} for k in (1, None)
+        ]
+        for props in passes:
             a, b = props["kernel, tensor E"], props["kernel"]
             diff["tensor_passes"] += not (
                 a.chosen == b.chosen
@@ -118,16 +121,12 @@ def main() -> None:
             if a.path is not None and b.path is not None:
                 err = float(np.abs(a.path - b.path).max())
                 diff["tensor_path"] = max(diff["tensor_path"], err)
-            if k is not None:
-                continue
-            diff["chosen"] += props["zuko"].chosen != props["kernel"].chosen
-            diff["colliding"] += not np.array_equal(
-                props["zuko"].colliding, props["kernel"].colliding
-            )
-        for prop in (props, {v: ours[v].propose(start, goal, candidates=1) for v in VARIANTS}):
-            if prop["zuko"].path is not None and prop["kernel"].path is not None:
-                err = np.abs(prop["zuko"].path - prop["kernel"].path).max()
-                diff["path"] = max(diff["path"], float(err))
+            if props["zuko"].path is not None and b.path is not None:
+                err = float(np.abs(props["zuko"].path - b.path).max())
+                diff["path"] = max(diff["path"], err)
+        props = passes[1]  # the K-candidate pass: chosen candidate and collision counts
+        diff["chosen"] += props["zuko"].chosen != props["kernel"].chosen
+        diff["colliding"] += not np.array_equal(props["zuko"].colliding, props["kernel"].colliding)
     write_text(args.out, report(times, setup, diff, rows, args, timing.candidates, timing.steps))
     print(open(args.out).read())
 

@@ -55,9 +55,8 @@ def target_curves(targets: dict, rows: np.ndarray) -> np.ndarray:
     )
 
 
-def evaluate(path: str, targets: dict, rows: np.ndarray, curves: np.ndarray, scene: Scene):
+def evaluate(path: str, targets: dict, rows, curves, scene: Scene, grid: dict):
     planner = Planner.load(path)
-    grid = {g.index: g.condition for g in conditions("train")}
     free, max_err, rms = [], [], []
     current = None
     for n, i in enumerate(rows):
@@ -113,7 +112,7 @@ def main() -> None:
     results = {}
     for name, path in models.items():
         t0 = time.perf_counter()
-        free, max_err, rms = evaluate(path, targets, rows, curves, scene)
+        free, max_err, rms = evaluate(path, targets, rows, curves, scene, grid)
         results[name] = {
             "path": path,
             "free_pct": 100 * float(free.mean()),
