@@ -241,6 +241,11 @@ plan:
   shorten: shortcut
   # 25 ms (was 40): the shortcut's coarse first pass does more in less (reports/shortening.md)
   shorten_budget_s: 0.025
+  # every objective's final path is shortened, and the smoothness objectives' smoothed in joint
+  # space (issue 23, session 16: unshortened, velocity / acceleration / mix motions lasted
+  # 4.6-4.9 s against 2.9 s for objective none, reports/offgrid_plan.md)
+  shorten_objectives: [none, length, velocity, acceleration, jerk, mix]
+  smooth_objectives: [velocity, acceleration, jerk, mix]
   repair: auto
   repair_max_stretches: 2
   repair_max_span: 0.5
@@ -252,7 +257,9 @@ plan:
   optimize_form: basis
   optimize_bases: 8
   optimize_iterations: 20
-  optimize_budget_s: 0.2
+  # 0.05 s (was 0.2; issue 23, session 16): with the final path shortened and smoothed below, 48
+  # off-grid queries gave the same motions at 0.05 s, 0.2 s and no iteration (docs/planning.md)
+  optimize_budget_s: 0.05
   optimize_collision_weight: 0.0
   # objective jerk (issue 22): joint-space smoothing weight, jerk-limiting box filters (s)
   jerk_smoothing: 100.0

@@ -12,6 +12,10 @@ length, trajectory duration after TOPP-RA, peak jerk and RMS jerk of the 500 Hz 
 are of medians (and means for planning time) on the same queries, in one process. Writes
 ``reports/offgrid_plan.md`` and ``.json``.
 
+``--objectives`` picks the latent objective rows (default jerk); ``--plan-rows`` adds rows with
+plan keys changed, per objective. Per row also the TOPP-RA time, end to end (plan + timing)
+and the final path's objective costs on an arc-length resampling (:func:`arc_costs`).
+
 ``--ablations`` (issue 22) adds rows of objective jerk with parts of it switched off
 (:data:`ABLATIONS`: the shortening, the joint-space smoothing, the jerk-limited timing) and
 ``latent/none+filtered`` (the objective-none path timed by the jerk-limited timing: how much of
@@ -35,14 +39,14 @@ from latentcgan.files import write_json, write_text
 from latentcgan.hardware import machine_description
 from latentcgan.learning.models import load_model
 from latentcgan.motion.planner import Planner
-from latentcgan.motion.solve import PlanningError, solve_query
+from latentcgan.motion.solve import OBJECTIVES, PlanningError, solve_query
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
 from latentcgan.planning.repair import flange_length, joint_length
 from latentcgan.world import conditions as grid_conditions
 from latentcgan.world.regions import REGIONS, sample_region_postures
 from latentcgan.world.scene import Condition, Scene
 
-RUNS = (("rrtconnect", "none"), ("latent", "none"), ("latent", "jerk"))
+RUNS = (("rrtconnect", "none"), ("latent", "none"))
 #: ``--ablations``: objective jerk with parts of it off (``plan`` overrides), beside the product
 ABLATIONS = {
     "jerk:unshortened,time-optimal": {
@@ -69,6 +73,11 @@ FIELDS = (
     "duration_s",
     "peak_jerk",
     "rms_jerk",
+    "timing_s",
+    "end_to_end_s",
+    "arc_velocity",
+    "arc_acceleration",
+    "arc_jerk",
 )
 
 
@@ -80,7 +89,28 @@ RATIO_FIELDS = (
     "flange_arc_m",
     "duration_s",
     "peak_jerk",
+    "end_to_end_s",
 )
+
+#: Waypoints of the arc-length resampling on which the final paths' objective costs are compared
+ARC_WAYPOINTS = 200
+
+
+def arc_costs(path: np.ndarray, n: int = ARC_WAYPOINTS) -> dict[str, float]:
+    """The final joint path (W, 6) resampled to ``n`` waypoints evenly spaced in joint-space arc
+    length, and its sums of squared first, second and third differences (the objectives
+    velocity, acceleration and jerk of ``planning.latent`` on a common parameterisation, so
+    that paths of any waypoint count compare; rad^2)."""
+    path = np.asarray(path, dtype=float)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    if s[-1] <= 0:
+        return {"arc_velocity": 0.0, "arc_acceleration": 0.0, "arc_jerk": 0.0}
+    u = np.linspace(0.0, s[-1], n)
+    q = np.stack([np.interp(u, s, path[:, j]) for j in range(path.shape[1])], axis=1)
+    return {
+        f"arc_{name}": float((np.diff(q, n=k, axis=0) ** 2).sum())
+        for k, name in ((1, "velocity"), (2, "acceleration"), (3, "jerk"))
+    }
 
 
 def off_grid_conditions(rng, n: int) -> list[Condition]:
@@ -108,6 +138,9 @@ def figures(scene, sol, t=None) -> dict[str, float]:
         "duration_s": float(t.duration),
         "peak_jerk": smoothness(t)["peak_jerk_rad_s3"],
         "rms_jerk": float(np.sqrt((jerk**2).sum(axis=1).mean())),
+        "timing_s": float(sol.timing_s),
+        "end_to_end_s": float(sol.planning_s + sol.timing_s),
+        **arc_costs(sol.joint_path),
     }
 
 
@@ -120,13 +153,27 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="reports/offgrid_plan")
     ap.add_argument("--ablations", action="store_true", help="objective jerk's parts off, rows")
     ap.add_argument(
+        "--objectives",
+        nargs="*",
+        default=["jerk"],
+        metavar="OBJECTIVE",
+        help="latent rows with these objectives beside latent/none (default: jerk)",
+    )
+    ap.add_argument(
         "--plan-rows",
         nargs="*",
         default=[],
-        metavar="KEY=VALUE",
-        help="extra latent/none rows, each with one plan key changed (VALUE in YAML)",
+        metavar="[OBJECTIVE:]KEY=VALUE[&KEY=VALUE...]",
+        help="extra latent rows (objective none unless given), each with plan keys changed "
+        "(VALUE in YAML), e.g. velocity:optimize_budget_s=0.05&shorten_objectives=[velocity]",
     )
     args = ap.parse_args(argv)
+    objectives = [o for o in OBJECTIVES if o != "none"]
+    bad = [o for o in args.objectives if o not in objectives]
+    if bad:
+        ap.error(f"--objectives {bad}: expected names of {objectives}")
+    if args.ablations and "jerk" not in args.objectives:
+        ap.error("--ablations compares against latent/jerk: keep jerk in --objectives")
     torch.set_num_threads(1)
     plan, traj = planning_params(find_checkout())
     model = load_model(f"models/{plan.variant}/model.pt")
@@ -135,16 +182,28 @@ def main(argv=None) -> int:
     margin_scene = scene.with_clearance(traj.clearance)
     pairs = [(a, b) for i, a in enumerate(REGIONS) for b in REGIONS[i + 1 :]]
     runs = [(f"{n}/{o}", n, o, plan) for n, o in RUNS]
+    runs += [(f"latent/{o}", "latent", o, plan) for o in args.objectives]
     if args.ablations:
         runs += [(f"latent/{k}", "latent", "jerk", dataclasses.replace(plan, **v))
                  for k, v in ABLATIONS.items()]  # fmt: skip
-    for kv in args.plan_rows:
-        key, sep, value = kv.partition("=")
-        if not sep or key not in {f.name for f in dataclasses.fields(plan)}:
-            ap.error(f"--plan-rows {kv!r}: expected KEY=VALUE with KEY a plan params key")
-        changed = dataclasses.replace(plan, **{key: yaml.safe_load(value)})
+    for row in args.plan_rows:
+        head = row.split("=", 1)[0]
+        objective, _, kv = row.partition(":") if ":" in head else ("none", "", row)
+        changes = {}
+        for part in kv.split("&"):
+            key, sep, value = part.partition("=")
+            if not sep or key not in {f.name for f in dataclasses.fields(plan)}:
+                ap.error(
+                    f"--plan-rows {row!r}: expected [OBJECTIVE:]KEY=VALUE[&KEY=VALUE...], KEY a "
+                    "plan params key"
+                )
+            value = yaml.safe_load(value)
+            changes[key] = tuple(value) if isinstance(value, list) else value
+        if objective not in OBJECTIVES:
+            ap.error(f"--plan-rows {row!r}: objective {objective!r} not one of {OBJECTIVES}")
+        changed = dataclasses.replace(plan, **changes)
         changed.validate()
-        runs.append((f"latent/none:{kv}", "latent", "none", changed))
+        runs.append((f"latent/{objective}:{kv}", "latent", objective, changed))
     keys = [k for k, *_ in runs] + (["latent/none+filtered"] if args.ablations else [])
     rows = []
     for condition in off_grid_conditions(rng, args.conditions):
@@ -199,9 +258,10 @@ def main(argv=None) -> int:
             for s in (np.median, np.mean)
         }
         for key in keys
-        if key == "latent/none" or key.startswith("latent/none:")
-    } | {
-        "jerk_vs_none": {
+        if key.startswith("latent/") and key != "latent/none+filtered"
+    }
+    if "latent/jerk" in keys:
+        ratios["jerk_vs_none"] = {
             "added_planning_ms_median": float(
                 np.median(
                     [r["latent/jerk"]["planning_s"] - r["latent/none"]["planning_s"] for r in both]
@@ -217,8 +277,7 @@ def main(argv=None) -> int:
             )
             if both
             else None,  # fmt: skip
-        },
-    }
+        }
 
     def versus_none(key):
         def per(f):
@@ -241,15 +300,20 @@ def main(argv=None) -> int:
         "# `latentcgan plan` at conditions off the grid (issues 22, 23)",
         "",
         f"`benchmarks/offgrid_plan.py --conditions {args.conditions} --per-condition "
-        f"{args.per_condition} --seed {args.seed}`: {len(rows)} region-to-region queries at "
+        f"{args.per_condition} --seed {args.seed}"
+        + (f" --objectives {' '.join(args.objectives)}" if args.objectives != ["jerk"] else "")
+        + "".join(f' --plan-rows "{r}"' for r in args.plan_rows)
+        + f"`: {len(rows)} region-to-region queries at "
         f"{args.conditions} shelf poses off the grid, each answered by RRT-Connect, Ours "
-        "(objective none) and Ours (objective jerk) through `solve_query` with the checkout's "
+        f"(objective none) and Ours with the objectives {', '.join(args.objectives) or '(none)'} "
+        "through `solve_query` with the checkout's "
         f"`plan`/`trajectory` params, in one process. Machine: {machine}. {args.note}",
         "",
         "| planner | solved | planning ms median / mean | joint length rad median "
         "| flange length m median (along the motion) | duration s median | peak jerk median "
-        "| RMS jerk median | detours restarted |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| RMS jerk median | detours restarted | TOPP-RA + checks ms median "
+        "| end to end ms median / mean |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, s in summary.items():
 
@@ -263,7 +327,23 @@ def main(argv=None) -> int:
             f"{g('flange_length_m_median', fmt='.2f')} ({g('flange_arc_m_median', fmt='.2f')}) "
             f"| {g('duration_s_median', fmt='.2f')} | {g('peak_jerk_median', fmt='.0f')} | "
             f"{g('rms_jerk_median', fmt='.1f')} | "
-            f"{g('detour_restarted_mean', s['solved'], fmt='.0f')} |"
+            f"{g('detour_restarted_mean', s['solved'], fmt='.0f')} | "
+            f"{g('timing_s_median', 1e3)} | {g('end_to_end_s_median', 1e3)} / "
+            f"{g('end_to_end_s_mean', 1e3)} |"
+        )
+    lines += [
+        "",
+        f"The final joint paths resampled to {ARC_WAYPOINTS} waypoints evenly spaced in arc "
+        "length: the objectives' sums of squared first / second / third differences (rad^2, "
+        "medians; lower is shorter / smoother as a geometric path, whatever its timing):",
+        "",
+        "| planner | velocity | acceleration | jerk |",
+        "|---|---|---|---|",
+    ]
+    for key, s in summary.items():
+        cells = [s[f"arc_{o}_median"] for o in ("velocity", "acceleration", "jerk")]
+        lines.append(
+            f"| {key} | " + " | ".join("–" if v is None else f"{v:.3g}" for v in cells) + " |"
         )
     lines += ["", f"Ratios on the {len(both)} queries every run solved:", ""]
     for group, vals in ratios.items():

@@ -304,6 +304,9 @@ def _cmd_plan(args) -> int:
             from latentcgan.planning.path_optimizer import warm_up
 
             warm_up()
+            # and of the first gradient through G: cold, it alone overran the optimiser's
+            # budget (no iteration within 0.05 s; issue 23, session 16)
+            planner.plan(start, goal, objective=args.objective)
     from latentcgan.planning.repair import warm_up_ompl
 
     warm_up_ompl()

@@ -606,6 +606,24 @@ class PlanParams:
     """How the found path is shortened (objective none or ``length`` only; issue 23):
     ``shortcut`` (ours: greedy farthest reach + random shortcuts, densely checked), ``ompl``
     (OMPL's PathSimplifier, what RRT-Connect gets) or ``none`` (the paper: CAG's window only)."""
+    shorten_objectives: tuple[str, ...] = (
+        "none",
+        "length",
+        "velocity",
+        "acceleration",
+        "jerk",
+        "mix",
+    )
+    """The objectives whose final path is shortened (``shorten``; ``none``: objective None); the
+    others go to the timing as the optimisation left them (G's waypoints). Issue 23, session 16
+    (``benchmarks/offgrid_plan.py``, 48 queries off the grid): unshortened, the velocity /
+    acceleration / mix paths lasted 4.6-4.9 s against 2.9 s for objective None and were worse
+    than None's by their own criterion on the final path (arc-length resampled)."""
+    smooth_objectives: tuple[str, ...] = ("velocity", "acceleration", "jerk", "mix")
+    """The objectives whose (shortened) final path is smoothed in joint space
+    (``jerk_smoothing``); the jerk-limited timing (``jerk_filter_s``) stays objective jerk's.
+    Session 16: shortened and smoothed, Σ‖a‖² of the final path x0.12 of objective None's at
+    duration x0.96."""
     shorten_budget_s: float | None = 0.025
     """Wall-clock budget of the shortening per query (s); it stops with what it has. ``null``:
     no clock, only its counted work (greedy pass, 16 shortcuts, 2 corner roundings), so the
@@ -661,10 +679,14 @@ class PlanParams:
     """Sine bases per latent dimension of the ``basis`` form."""
     optimize_iterations: int = 20
     """L-BFGS iterations of the ``basis`` form (it stops earlier when converged)."""
-    optimize_budget_s: float | None = 0.2
+    optimize_budget_s: float | None = 0.05
     """Wall-clock budget of the optimisation per query (s); it stops at the last completed
     iterate, then the result is densely verified (a colliding one falls back). ``null``: only
-    ``optimize_iterations`` and the convergence test stop it."""
+    ``optimize_iterations`` and the convergence test stop it. 0.05 (was 0.2; issue 23, session
+    16): once the final path is shortened and smoothed, 48 off-grid queries gave the same
+    motions at 0.05 s, 0.2 s and no iteration at all (RMS jerk, duration, the final path's
+    costs within noise), and 0.2 s was most of an objective's planning time. A user criterion
+    (a callable) is only served by this optimisation: give it more time here."""
     optimize_collision_weight: float = 0.0
     """When no candidate is free: weight of the discriminator's collision term added to the
     objective; a path it frees needs no repair (0: the objective alone, then the repair). Off
@@ -720,6 +742,13 @@ class PlanParams:
             raise InputError(
                 f"params key plan.shorten={self.shorten!r}: expected shortcut, ompl or none"
             )
+        named = ("none", "velocity", "acceleration", "jerk", "mix", "length")
+        for key in ("shorten_objectives", "smooth_objectives"):
+            bad = [o for o in getattr(self, key) if o not in named]
+            if bad:
+                raise InputError(
+                    f"params key plan.{key}: {bad} not objectives; expected names of {named}"
+                )
         if self.repair not in ("auto", "cag", "direct"):
             raise InputError(
                 f"params key plan.repair={self.repair!r}: expected auto, cag or direct"

@@ -426,3 +426,13 @@ def test_candidates_free_at_their_coarse_waypoints_are_ranked_by_joint_or_flange
     ranked = prop.order[: len(alive)]
     assert sorted(ranked) == sorted(alive)
     assert np.all(np.diff(lengths[rank][np.searchsorted(alive, ranked)]) >= 0)
+
+
+def test_started_over_reads_the_repair_statuses():
+    """``started_over`` / ``PlanResult.restarted``: the one test for a direct restart (a path),
+    not for a failure that also names the direct RRT-Connect."""
+    from latentcgan.motion.planner import started_over
+
+    assert started_over("direct RRT-Connect after 3 stretches spanning 0.67 rad")
+    assert not started_over("free") and not started_over("repaired")
+    assert not started_over("CAG failed on 2 stretches; direct timeout")

@@ -45,7 +45,7 @@ def planner_for(model, scene, **params) -> Planner:
 
 @pytest.mark.parametrize("objective", ["velocity", "jerk", "mix"])
 def test_objective_lowers_the_criterion_and_stays_free(flow, scene, objective):
-    planner = planner_for(flow, scene, optimize_budget_s=5.0)
+    planner = planner_for(flow, scene, optimize_budget_s=None)
     plain = planner.plan(START, GOAL)
     result = planner.plan(START, GOAL, objective=objective)
     assert plain.cost is None and plain.cost_before is None
@@ -59,7 +59,7 @@ def test_a_user_criterion_converges_in_the_planner(flow, scene):
     def low_wrist(theta):  # (T, 6) radians: joint 5 near 0.1 rad, smoothly
         return ((theta[:, 4] - 0.1) ** 2).sum() + ((theta[1:] - theta[:-1]) ** 2).sum()
 
-    planner = planner_for(flow, scene, optimize_budget_s=5.0, optimize_iterations=40)
+    planner = planner_for(flow, scene, optimize_budget_s=None, optimize_iterations=40)
     result = planner.plan(START, GOAL, objective=low_wrist)
     assert result.solved and result.cost < 0.9 * result.cost_before
 
@@ -95,9 +95,9 @@ def test_objective_jerk_shortens_and_smooths_the_path(flow, scene):
     from latentcgan.planning.repair import joint_length
     from latentcgan.planning.smoothing import third_difference_cost
 
-    planner = planner_for(flow, scene, optimize_budget_s=5.0)
+    planner = planner_for(flow, scene, optimize_budget_s=None)
     result = planner.plan(START, GOAL, objective="jerk")
-    kept = planner_for(flow, scene, optimize_budget_s=5.0, shorten="none", jerk_smoothing=0.0)
+    kept = planner_for(flow, scene, optimize_budget_s=None, shorten="none", jerk_smoothing=0.0)
     raw = kept.plan(START, GOAL, objective="jerk")  # the optimised path as it was (issue 22)
     assert result.solved and scene.path_is_free(result.path, max_step=0.01)
     assert result.seconds["shorten"] > 0 and result.seconds["smooth"] > 0
@@ -106,3 +106,33 @@ def test_objective_jerk_shortens_and_smooths_the_path(flow, scene):
     assert np.array_equal(result.path[[0, -1]], np.stack([START, GOAL]))
     dense = np.diff(result.path, axis=0)  # smoothed knots: 0.05 rad apart at most
     assert np.abs(dense).max() <= 0.05 + 1e-9 and third_difference_cost(result.path) < 1e-3
+
+
+def test_which_objectives_are_shortened_and_smoothed_is_a_plan_key(flow, scene):
+    """``plan.shorten_objectives`` / ``smooth_objectives`` (issue 23, session 16): velocity left
+    out of them goes to the timing as optimised (its shortening time is exactly 0, so the
+    stage line does not claim it); named there (the default), it is shortened and smoothed."""
+    from latentcgan.planning.repair import joint_length
+
+    kept = planner_for(
+        flow, scene, optimize_budget_s=None, shorten_objectives=("none",), smooth_objectives=()
+    )
+    raw = kept.plan(START, GOAL, objective="velocity")
+    assert raw.seconds["shorten"] == 0.0 and raw.seconds["smooth"] == 0.0
+    assert len(raw.path) == 40 + 2  # G's waypoints and the exact ends
+    both = ("none", "velocity")
+    planner = planner_for(flow, scene, optimize_budget_s=None, smooth_objectives=both)
+    assert "velocity" in planner.params.shorten_objectives  # the default
+    done = planner.plan(START, GOAL, objective="velocity")
+    assert done.solved and scene.path_is_free(done.path, max_step=0.01)
+    assert done.seconds["shorten"] > 0 and done.seconds["smooth"] > 0
+    assert joint_length(done.path) < joint_length(raw.path)
+    assert np.array_equal(done.path[[0, -1]], np.stack([START, GOAL]))
+    plain = planner.plan(START, GOAL)  # objective None is "none" in these lists
+    assert plain.seconds["shorten"] > 0 and plain.seconds["smooth"] > 0
+
+
+@pytest.mark.parametrize("key", ["shorten_objectives", "smooth_objectives"])
+def test_unknown_objective_names_in_the_lists_raise_input_error(key):
+    with pytest.raises(InputError, match=f"plan.{key}.*'speed'"):
+        PlanParams(**{key: ("none", "speed")}).validate()

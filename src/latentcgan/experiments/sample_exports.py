@@ -46,6 +46,7 @@ def export_samples(
     rrd_dir=RRD_DIR,
 ) -> dict:
     """Write the sample trajectories (see the module docstring); return the metrics dict."""
+    from latentcgan.motion.planner import started_over
     from latentcgan.motion.solve import PlanningError, solve_query
     from latentcgan.motion.trajectory import TrajectoryError, smoothness
     from latentcgan.recording.solution_files import write_solution_files
@@ -176,9 +177,9 @@ def export_samples(
         "export/exported": len(ok),
         "export/failed": len(entries) - len(ok),
         "export/cag_repaired": sum(
-            bool(e["cag_repaired"]) and not e["plan_status"].startswith("direct") for e in ok
+            bool(e["cag_repaired"]) and not started_over(e["plan_status"]) for e in ok
         ),
-        "export/direct_restarts": sum(e["plan_status"].startswith("direct") for e in ok),
+        "export/direct_restarts": sum(started_over(e["plan_status"]) for e in ok),
         "export/planning_ms_mean": 1e3 * float(np.mean(planning_s)) if planning_s else None,
         "export/toppra_ms_mean": 1e3 * float(np.mean(timing_s)) if timing_s else None,
         "export/duration_s_mean": float(np.mean([e["duration_s"] for e in ok])) if ok else None,

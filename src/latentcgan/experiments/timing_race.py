@@ -53,7 +53,7 @@ import numpy as np
 
 from latentcgan.config import PlanParams, TimingParams, TrajectoryParams
 from latentcgan.hardware import resolve_device
-from latentcgan.motion.planner import Planner
+from latentcgan.motion.planner import Planner, started_over
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
 from latentcgan.planning.repair import (
     flange_length,
@@ -519,9 +519,7 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
         "failed": int(sum(not t.success for t in ours)),
         "statuses": sorted({t.detail["status"] for t in ours if not t.success}),
         "direct_fallbacks": int(
-            sum(
-                t.detail["status"].startswith("direct") and not t.detail.get("detour") for t in ours
-            )
+            sum(started_over(t.detail["status"]) and not t.detail.get("detour") for t in ours)
         ),
         "detour_restarts": int(sum(t.detail.get("detour") == "restarted" for t in ours)),
         "detours_kept": int(sum(t.detail.get("detour") == "kept" for t in ours)),
@@ -539,8 +537,7 @@ def summarize(trials: list[Trial], queries: Queries, p: TimingParams) -> dict:
             ),
             "direct_fallbacks": int(
                 sum(
-                    t.detail["status"].startswith("direct") and not t.detail.get("detour")
-                    for t in mine
+                    started_over(t.detail["status"]) and not t.detail.get("detour") for t in mine
                 )  # fmt: skip
             ),
             "failed": int(sum(not t.success for t in mine)),

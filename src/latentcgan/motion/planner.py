@@ -16,9 +16,9 @@ exit) until one is free: the best free one. K = 1 is the paper's planner exactly
 line's T codes, then the check). The repair runs only when no candidate is free, from the one
 with the fewest colliding waypoints seen, under ``plan.repair`` (``auto``: CAG within
 ``repair_budget_s`` and ``repair_max_stretches``, else a direct start -> goal RRT-Connect).
-With an objective, the optimiser runs from the chosen candidate, then the repair. Objective
-None, ``length`` or ``jerk``: the final path is shortened (``plan.shorten``, within
-``shorten_budget_s``); ``jerk`` then smooths the shortened path in joint space
+With an objective, the optimiser runs from the chosen candidate, then the repair. The
+objectives of ``plan.shorten_objectives``: the final path is shortened (``plan.shorten``, within
+``shorten_budget_s``); those of ``plan.smooth_objectives`` then smooth it in joint space
 (``smoothing.smooth_jerk``, weight ``plan.jerk_smoothing``, densely verified): unshortened, the
 jerk-optimised path was ~1.2 x longer and its executed RMS jerk 1.3 x that of objective None
 (issue 22). Start and goal within one dense step: the straight joint segment.
@@ -40,6 +40,7 @@ import torch
 
 from latentcgan.config import PlanParams
 from latentcgan.errors import InputError
+from latentcgan.learning.models import FlowEncoder
 from latentcgan.planning.flow_kernel import FlowKernel, flow_kernel
 from latentcgan.planning.latent import (
     candidate_controls,
@@ -63,9 +64,13 @@ from latentcgan.planning.repair import (
 from latentcgan.planning.smoothing import smooth_jerk
 from latentcgan.world.scene import Condition, Scene, scale_joints, unscale_joints
 
-#: Objectives whose final path is shortened (``plan.shorten``): the smoothness objectives
-#: velocity, acceleration and mix keep the optimised path as it is (not measured yet).
-SHORTENED = (None, "length", "jerk")
+
+def started_over(status: str) -> bool:
+    """Whether a latent plan's status (``PlanResult.status``, ``Solution.plan_status``) says the
+    repair gave up on the generated path and planned start -> goal with RRT-Connect
+    (``planning.repair.cag_repair``'s ``direct RRT-Connect after ...``; a failure reads
+    ``...; direct <OMPL status>`` and has no path)."""
+    return status.startswith("direct")
 
 
 @dataclass(frozen=True)
@@ -133,6 +138,11 @@ class PlanResult:
     @property
     def solved(self) -> bool:
         return self.path is not None
+
+    @property
+    def restarted(self) -> bool:
+        """The repair started over: ``path`` is a direct start -> goal RRT-Connect path."""
+        return started_over(self.status)
 
     @property
     def planning_s(self) -> float:
@@ -222,7 +232,11 @@ class Planner:
         self._gates = {}
         if self.model is not None:
             nets = {"encoder": self.model.encoder, "generator": self.model.generator}
-            self._gates = {k: condition_gates(net, image) for k, net in nets.items()}
+            self._gates = {"generator": condition_gates(self.model.generator, image)}
+            shared = isinstance(self.model.encoder, FlowEncoder)  # E = G^-1: G's features
+            self._gates["encoder"] = (
+                self._gates["generator"] if shared else condition_gates(self.model.encoder, image)
+            )
             self._nets = {k: _frozen(net, self._nets.get(k)) for k, net in nets.items()}
             device = self._gates["generator"][0].device
             self._pair = torch.zeros(2, dtype=torch.long, device=device)
@@ -460,7 +474,8 @@ class Planner:
             if seams_free:  # what cag_repair returns for a free path, without its dense check
                 path = _join_ends(start, generated, goal)
                 status, repaired, stretches = "free", False, 0
-        shorten = p.shorten if objective in SHORTENED else "none"
+        name = "none" if objective is None else objective if isinstance(objective, str) else ""
+        shorten = p.shorten if name in p.shorten_objectives else "none"
         if path is None:
             cag = cag_repair(
                 self.scene,
@@ -476,22 +491,23 @@ class Planner:
             status, repaired, stretches = cag.status, cag.needed, cag.stretches
         seconds["cag"] = time.perf_counter() - t2
         t3 = time.perf_counter()
-        simplified = status.startswith("direct") and p.direct_simplify  # OMPL simplified it
-        if path is not None and shorten != "none" and (p.shorten_direct or not simplified):
+        simplified = started_over(status) and p.direct_simplify  # OMPL simplified it
+        shortened = path is not None and shorten != "none" and (p.shorten_direct or not simplified)
+        if shortened:
             short = shorten_path(
                 self.scene, path, shorten, self.dense_max_step, p.shorten_budget_s, seed
             )
             path, checks = short.path, checks + short.checks
-        seconds["shorten"] = time.perf_counter() - t3
+        seconds["shorten"] = time.perf_counter() - t3 if shortened else 0.0  # 0: not run
         t4 = time.perf_counter()
         detour = ""
         if path is not None and shorten != "none" and p.detour_restart > 0:
-            if not status.startswith("direct"):  # a direct path is RRT-Connect's already
+            if not started_over(status):  # a direct path is RRT-Connect's already
                 path, status, detour, spent = self._detour_restart(start, goal, path, status, seed)
                 checks += spent
         seconds["restart"] = time.perf_counter() - t4
         seconds["smooth"] = 0.0  # exactly 0 when not run (solve_query names the stage)
-        if path is not None and objective == "jerk" and p.jerk_smoothing > 0:
+        if path is not None and name in p.smooth_objectives and p.jerk_smoothing > 0:
             smooth = smooth_jerk(self.scene, path, p.jerk_smoothing, max_step=self.dense_max_step)
             path, checks = smooth.path, checks + smooth.checks
             seconds["smooth"] = smooth.seconds

@@ -68,6 +68,7 @@ class Solution:
     cag_repaired: bool | None = None  # None: planner without CAG (rrtconnect)
     cag_stretches: int = 0
     plan_status: str = ""
+    restarted: bool = False  # the latent planner's repair started over (``PlanResult.restarted``)
     """The latent planner's ``PlanResult.status`` ("free", "repaired", "direct RRT-Connect
     after ..."); empty for rrtconnect."""
     latent_path: np.ndarray | None = None  # (T, 6) in [0, 1]^6 for the latent planner
@@ -80,7 +81,7 @@ class Solution:
         t = self.trajectory
         if self.cag_repaired is None:
             cag = "not used (rrtconnect)" if self.planner == "rrtconnect" else "not needed"
-        elif self.plan_status.startswith("direct"):  # no repair: the planner started over
+        elif self.restarted:  # no repair: the planner started over
             colliding = (
                 f"; the generated path had {self.cag_stretches} colliding stretch(es)"
                 if self.cag_stretches
@@ -194,7 +195,7 @@ def solve_query(
             raise PlanningError(f"RRT-Connect found no path: {result.status}")
         path, planning_s = result.path, result.time_s
         stages = ["RRT-Connect (OMPL, simplified)"]
-        cag_repaired, stretches, plan_status = None, 0, ""
+        cag_repaired, stretches, plan_status, restarted = None, 0, "", False
     else:
         if latent_planner is None:
             if model is None or depth is None:
@@ -234,7 +235,7 @@ def solve_query(
             )
         if k:
             stages.append("CAG" + (" (repaired)" if plan.repaired else " (no repair needed)"))
-        if plan.status.startswith("direct") and plan.detour != "restarted":
+        if plan.restarted and plan.detour != "restarted":
             stages[-1] = "CAG (" + plan.status + ")"
         if plan.seconds.get("shorten", 0.0) > 0:
             stages.append(f"shortened ({params.shorten}, {_budget(params.shorten_budget_s)})")
@@ -249,6 +250,7 @@ def solve_query(
             stages.append(f"jerk-smoothed (joint space, weight {params.jerk_smoothing:g})")
         path, planning_s = plan.path, plan.planning_s
         cag_repaired, stretches, plan_status = plan.repaired, plan.stretches, plan.status
+        restarted = plan.restarted
         if k == 0:  # nothing was generated, nothing repaired
             cag_repaired = None
         latent = plan.latent_path
@@ -306,6 +308,7 @@ def solve_query(
         cag_repaired=cag_repaired,
         cag_stretches=stretches,
         plan_status=plan_status,
+        restarted=restarted,
         latent_path=latent,
         extra=extra,
         clearance_margin=margin,

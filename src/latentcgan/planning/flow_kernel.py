@@ -28,6 +28,7 @@ cheaper than the tensor kernel at that size (``benchmarks/candidate_cost.py``; i
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,18 +120,77 @@ class FlowKernel:
 def flow_kernel(generator: torch.nn.Module, gates: list[torch.Tensor]) -> FlowKernel | None:
     """The kernel of ``generator`` (a ``models.FlowGenerator``) at the condition whose features
     ``gates`` are (``condition_gates``: one (1, context) tensor); None for any other network or
-    structure."""
+    structure. What does not depend on the condition (the structure checks, the masked weights
+    in float64 and the kernel's dtype) is made once per generator and weight version and kept
+    (:data:`_STRUCTURES`); a call then only evaluates the constant units at this condition."""
+    transform = getattr(generator, "transform", None)
+    bound = getattr(generator, "BOUND", None)
+    if transform is None or bound is None or len(gates) != 1 or gates[0].shape[0] != 1:
+        return None
+    context = gates[0]
+    structures = _structures(generator, float(bound), context.dtype, context.device)
+    if structures is None:
+        return None
+    with torch.no_grad():
+        made = [_at_condition(st, context) for st in structures]
+    return FlowKernel(tuple(m[0] for m in made), float(bound), tuple(m[1] for m in made))
+
+
+@dataclass(frozen=True)
+class _Layer:
+    """One linear layer of a coupling's hyper network, split by what sees x (condition-free)."""
+
+    w: torch.Tensor  # (out, in) masked weight, float64
+    b: torch.Tensor  # (out,) float64
+    unseen: torch.Tensor  # (in,) bool: the inputs that do not see x (the constant ones)
+    depends: torch.Tensor  # (out,) bool: the units that see x
+    constant_w: torch.Tensor  # w[depends][:, unseen], float64
+    bias_of: torch.Tensor  # b[depends], float64
+    weight: torch.Tensor  # w[depends][:, cols] in the kernel's dtype, contiguous
+    weight_t64: np.ndarray  # w[depends][:, cols] transposed (in, out), float64
+    relu: bool
+
+
+@dataclass(frozen=True)
+class _Structure:
+    """One coupling's condition-free part (see :func:`_structure`)."""
+
+    features: int
+    total: int
+    a: list[int]
+    a_slice: slice
+    b_slice: slice
+    bins: int
+    bound: float
+    log_slope: float
+    layers: tuple[_Layer, ...]
+    offsets: torch.Tensor
+    offsets_np: np.ndarray
+    columns: np.ndarray
+
+
+#: generator -> ((weight versions, dtype, device), its couplings' structures or None)
+_STRUCTURES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _structures(generator, bound: float, dtype, device) -> tuple[_Structure, ...] | None:
+    key = (tuple(int(t._version) for t in generator.state_dict().values()), dtype, device)
+    kept = _STRUCTURES.get(generator)
+    if kept is not None and kept[0] == key:
+        return kept[1]
+    made = _build_structures(generator.transform, bound, dtype, device)
+    _STRUCTURES[generator] = (key, made)
+    return made
+
+
+def _build_structures(transform, bound: float, dtype, device) -> tuple[_Structure, ...] | None:
     try:
         from zuko.flows.autoregressive import MaskedAutoregressiveTransform
         from zuko.nn import MaskedLinear
         from zuko.transforms import MonotonicRQSTransform
     except ImportError:
         return None
-    transform = getattr(generator, "transform", None)
-    bound = getattr(generator, "BOUND", None)
-    if transform is None or bound is None or len(gates) != 1 or gates[0].shape[0] != 1:
-        return None
-    couplings, arrays = [], []
+    out = []
     with torch.no_grad():
         for t in getattr(transform, "transforms", ()):
             univariate = getattr(t, "univariate", None)
@@ -144,19 +204,16 @@ def flow_kernel(generator: torch.nn.Module, gates: list[torch.Tensor]) -> FlowKe
                 isinstance(m, torch.nn.ReLU) for m in layers[1::2]
             ):
                 return None
-            made = _coupling(t, linears, gates[0], dict(univariate.keywords), float(bound))
-            if made is None:
+            st = _structure(t, linears, dict(univariate.keywords), bound, dtype, device)
+            if st is None:
                 return None
-            couplings.append(made[0])
-            arrays.append(made[1])
-    if not couplings:
-        return None
-    return FlowKernel(tuple(couplings), float(bound), tuple(arrays))
+            out.append(st)
+    return tuple(out) or None
 
 
-def _coupling(
-    t, linears, context: torch.Tensor, keywords: dict, bound: float
-) -> tuple[Coupling, InverseArrays] | None:
+def _structure(t, linears, keywords: dict, bound: float, dtype, device) -> _Structure | None:
+    """A coupling's condition-free part: which coordinates and units see x, the reduced
+    weights (float64, and in ``dtype`` for the kernel); None for another structure."""
     features = int(t.order.numel())
     group = t.order.tolist()  # 0: the splines see the condition alone, 1: also x_a
     a = [i for i in range(features) if group[i] == 0]
@@ -170,62 +227,94 @@ def _coupling(
     if keywords.keys() - {"slope", "bound"} or keywords.get("bound", 5.0) != bound:
         return None
     log_slope = math.log(keywords.get("slope", 1e-3))
-    # zuko's network on (x = 0, c): exact for every unit that does not see x; in float64, so
-    # that the folded constants are the float32 rounding of their exact values
-    dtype = context.dtype
-    zeros = torch.zeros(1, features, dtype=torch.float64, device=context.device)
-    h = torch.cat([zeros, context.double()], dim=1)
-    seen = torch.zeros(h.shape[1], dtype=torch.bool, device=h.device)
-    seen[:features] = True  # the inputs (then units) that see x
     if linears[0].mask[:, b].any():
         return None  # x_b must reach nothing in its own coupling
-    reduced, exact = [], []
+    seen = torch.zeros(linears[0].weight.shape[1], dtype=torch.bool, device=device)
+    seen[:features] = True  # the inputs (then units) that see x
+    layers = []
     for i, lin in enumerate(linears):
         w, b64 = (lin.mask * lin.weight).detach().double(), lin.bias.detach().double()
         depends = lin.mask[:, seen].any(dim=1)
         cols = seen.clone()
         if i == 0:
             cols[b] = False  # the reduced network reads x_a alone
-        weight = w[depends][:, cols].to(dtype).contiguous()  # the weights as they are
-        bias = h[0, ~seen] @ w[depends][:, ~seen].T + b64[depends]  # the constant units
-        out = F.linear(h, w, b64)
-        if i < len(linears) - 1:
-            out = out.relu()
-        reduced.append((weight, bias[None].to(dtype).contiguous()))
-        w64 = w[depends][:, cols]
-        exact.append((w64.T.contiguous().cpu().numpy(), bias.cpu().numpy()))
-        h, seen = out, depends
+        rows_of = w[depends]
+        w64 = rows_of[:, cols]  # the weights as they are (float64; the kernel's: dtype)
+        layers.append(
+            _Layer(
+                w=w,
+                b=b64,
+                unseen=~seen,
+                depends=depends,
+                constant_w=rows_of[:, ~seen],
+                bias_of=b64[depends],
+                weight=w64.to(dtype).contiguous(),
+                weight_t64=w64.T.contiguous().cpu().numpy(),
+                relu=i < len(linears) - 1,
+            )
+        )
+        seen = depends
     # output rows: feature-major, ``total`` parameters each; those of b see x_a, those of a not
     rows = seen.reshape(features, total)
     if not (rows[b].all() and not rows[a].any()):
         return None
-    phi_a = h[0].reshape(features, total)[a]  # (|a|, total) constant
-    table_a64 = _table(phi_a, bins, bound, log_slope)  # (|a|, 3 (bins + 1)), float64
+    offsets = _offsets(bins, device)
+    return _Structure(
+        features=features,
+        total=total,
+        a=a,
+        a_slice=slice(a[0], a[-1] + 1),
+        b_slice=slice(b[0], b[-1] + 1),
+        bins=bins,
+        bound=bound,
+        log_slope=log_slope,
+        layers=tuple(layers),
+        offsets=offsets,
+        offsets_np=offsets.cpu().numpy(),
+        columns=np.arange(len(a))[:, None],
+    )
+
+
+def _at_condition(st: _Structure, context: torch.Tensor) -> tuple[Coupling, InverseArrays]:
+    """One coupling at the condition ``context`` (1, context width): zuko's network on
+    (x = 0, c), exact for every unit that does not see x; in float64, so that the folded
+    constants are the float32 rounding of their exact values."""
+    dtype = context.dtype
+    zeros = torch.zeros(1, st.features, dtype=torch.float64, device=context.device)
+    h = torch.cat([zeros, context.double()], dim=1)
+    reduced, exact = [], []
+    for layer in st.layers:
+        bias = h[0, layer.unseen] @ layer.constant_w.T + layer.bias_of  # the constant units
+        out = F.linear(h, layer.w, layer.b)
+        h = out.relu() if layer.relu else out
+        reduced.append((layer.weight, bias[None].to(dtype).contiguous()))
+        exact.append((layer.weight_t64, bias.cpu().numpy()))
+    phi_a = h[0].reshape(st.features, st.total)[st.a]  # (|a|, total) constant
+    table_a64 = _table(phi_a, st.bins, st.bound, st.log_slope)  # (|a|, 3 (bins + 1)), float64
     table_a = table_a64.to(dtype)
-    n = bins + 1
-    a_slice, b_slice = slice(a[0], a[-1] + 1), slice(b[0], b[-1] + 1)
+    n = st.bins + 1
     table_np = table_a64.cpu().numpy()
     arrays = InverseArrays(
-        a_slice,
-        b_slice,
+        st.a_slice,
+        st.b_slice,
         table_np,
         np.ascontiguousarray(table_np[:, n : 2 * n]),
         tuple(exact),
-        bins,
-        bound,
-        log_slope,
-        np.array([0, 1, n, n + 1, 2 * n, 2 * n + 1]),
-        np.arange(len(a))[:, None],
+        st.bins,
+        st.bound,
+        st.log_slope,
+        st.offsets_np,
+        st.columns,
     )
     coupling = Coupling(
-        slice(a[0], a[-1] + 1),
-        slice(b[0], b[-1] + 1),
+        st.a_slice,
+        st.b_slice,
         table_a,
         tuple(reduced),
-        bins,
-        bound,
-        log_slope,
-        _offsets(bins, context.device),
+        st.bins,
+        st.bound,
+        st.log_slope,
+        st.offsets,
         table_a[:, n : 2 * n].contiguous(),
     )
     return coupling, arrays
