@@ -260,6 +260,8 @@ plan:
   # 0.05 s (was 0.2; issue 23, session 16): with the final path shortened and smoothed below, 48
   # off-grid queries gave the same motions at 0.05 s, 0.2 s and no iteration (docs/planning.md)
   optimize_budget_s: 0.05
+  # a user criterion (a callable) is not shortened or smoothed: the optimisation is all it gets
+  criterion_budget_s: 0.2
   optimize_collision_weight: 0.0
   # objective jerk (issue 22): joint-space smoothing weight, jerk-limiting box filters (s)
   jerk_smoothing: 100.0

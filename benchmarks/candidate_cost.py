@@ -65,12 +65,15 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=8, help="take every n-th test query")
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--out", default="reports/candidate_cost.md")
+    parser.add_argument(
+        "--model", default=None, help="checkpoint (default: models/<plan.variant>/model.pt)"
+    )
     parser.add_argument("--note", default="", help="what else ran on the machine")
     args = parser.parse_args()
     torch.set_num_threads(1)
     plan = load_section("plan", PlanParams)
     timing = load_section("timing", TimingParams)
-    model = load_model(f"models/{plan.variant}/model.pt")
+    model = load_model(args.model or f"models/{plan.variant}/model.pt")
     queries = load_queries("data/queries.npz").of_split("test")
     depth = load_npz("data/conditions.npz")["depth"]
     scene = Scene()

@@ -685,8 +685,15 @@ class PlanParams:
     ``optimize_iterations`` and the convergence test stop it. 0.05 (was 0.2; issue 23, session
     16): once the final path is shortened and smoothed, 48 off-grid queries gave the same
     motions at 0.05 s, 0.2 s and no iteration at all (RMS jerk, duration, the final path's
-    costs within noise), and 0.2 s was most of an objective's planning time. A user criterion
-    (a callable) is only served by this optimisation: give it more time here."""
+    costs within noise), and 0.2 s was most of an objective's planning time. At 0.05 s the
+    L-BFGS often completes no iteration on this CPU (one evaluation of G's 200 waypoints with
+    its gradient ~20-30 ms; ``latentcgan plan`` then prints +0.0 %): the named objectives'
+    motions come from the shortening and smoothing. A user criterion has its own budget,
+    :attr:`criterion_budget_s`."""
+    criterion_budget_s: float | None = 0.2
+    """:attr:`optimize_budget_s` for a user criterion (a callable ``objective``): its path is
+    not shortened or smoothed, so the optimisation is all it gets (0.2 s: the budget of every
+    objective before session 16). ``null``: no clock."""
     optimize_collision_weight: float = 0.0
     """When no candidate is free: weight of the discriminator's collision term added to the
     objective; a path it frees needs no repair (0: the objective alone, then the repair). Off
@@ -722,10 +729,10 @@ class PlanParams:
             raise InputError("params keys plan.optimize_bases >= 1, optimize_iterations >= 0")
         if not self.optimize_collision_weight >= 0:
             raise InputError("params key plan.optimize_collision_weight: expected >= 0")
-        if self.optimize_budget_s is not None and not self.optimize_budget_s > 0:
-            raise InputError(
-                f"params key plan.optimize_budget_s={self.optimize_budget_s}: expected > 0"
-            )
+        for key in ("optimize_budget_s", "criterion_budget_s"):
+            value = getattr(self, key)
+            if value is not None and not value > 0:
+                raise InputError(f"params key plan.{key}={value}: expected > 0 s or null")
         if self.steps < 2 or self.iterations < 0 or not self.timeout_s > 0:
             raise InputError("params keys plan.steps >= 2, iterations >= 0, timeout_s > 0")
         if self.candidates < 1:

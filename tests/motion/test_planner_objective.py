@@ -59,9 +59,12 @@ def test_a_user_criterion_converges_in_the_planner(flow, scene):
     def low_wrist(theta):  # (T, 6) radians: joint 5 near 0.1 rad, smoothly
         return ((theta[:, 4] - 0.1) ** 2).sum() + ((theta[1:] - theta[:-1]) ** 2).sum()
 
-    planner = planner_for(flow, scene, optimize_budget_s=None, optimize_iterations=40)
+    planner = planner_for(flow, scene, criterion_budget_s=None, optimize_iterations=40)
     result = planner.plan(START, GOAL, objective=low_wrist)
     assert result.solved and result.cost < 0.9 * result.cost_before
+    # a callable's clock is plan.criterion_budget_s, not optimize_budget_s (session 16)
+    tiny = planner_for(flow, scene, criterion_budget_s=1e-6, optimize_budget_s=None)
+    assert tiny.plan(START, GOAL, objective=low_wrist).cost == result.cost_before
 
 
 def test_the_budget_and_the_paper_form(flow, scene):
@@ -76,6 +79,8 @@ def test_bad_plan_params_raise_input_error():
     for bad in ({"optimize_form": "spline"}, {"optimize_budget_s": 0.0}, {"optimize_bases": 0}):
         with pytest.raises(InputError, match="optimize_"):
             PlanParams(**bad).validate()
+    with pytest.raises(InputError, match="criterion_budget_s"):
+        PlanParams(criterion_budget_s=-1.0).validate()
 
 
 def test_a_colliding_candidate_gets_the_collision_term_then_the_repair(flow, scene):

@@ -452,7 +452,9 @@ class Planner:
                 method="lbfgs" if basis else "adam",
                 iterations=p.optimize_iterations if basis else p.iterations,
                 lr=1.0 if basis else 3e-4,
-                budget_s=p.optimize_budget_s,
+                budget_s=p.optimize_budget_s
+                if isinstance(objective, str)
+                else p.criterion_budget_s,
                 verify=dense_free,  # a colliding result goes to the repair
                 discriminator=self._nets.get("discriminator") if term > 0 else None,
                 discriminator_gates=self._gates.get("discriminator") if term > 0 else None,
