@@ -68,9 +68,9 @@ class Solution:
     cag_repaired: bool | None = None  # None: planner without CAG (rrtconnect)
     cag_stretches: int = 0
     plan_status: str = ""
-    restarted: bool = False  # the latent planner's repair started over (``PlanResult.restarted``)
     """The latent planner's ``PlanResult.status`` ("free", "repaired", "direct RRT-Connect
     after ..."); empty for rrtconnect."""
+    restarted: bool = False  # the latent planner's repair started over (``PlanResult.restarted``)
     latent_path: np.ndarray | None = None  # (T, 6) in [0, 1]^6 for the latent planner
     extra: dict[str, str] = field(default_factory=dict)
     clearance_margin: float = 0.0  # m, kept by every sample to shelf, floor and pedestal
