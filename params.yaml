@@ -115,6 +115,12 @@ variants:
     path_sampling: stratified
     # issue 22: sum ||a||^2 of G's lines as a training term (train.lambda_smooth in config.py)
     lambda_smooth: 100.0
+    # issue 24, session 16/17: a target curve whose least clearance c is under path_graze_m
+    # counts 1 + path_graze_weight * (1 - c / path_graze_m) in the path loss, so the targets
+    # that graze the shelf bend the map less (flow-c1024-graze-q: Table 1 test 51.5 -> 55.5 %,
+    # held-out 53.8 -> 57.1; +4 instead, flow-c1024-graze4: 41.8 %)
+    path_graze_weight: -0.75
+    path_graze_m: 0.05
     lambda_rec: 0.0
     lambda_map: 10.0
     model:

@@ -207,6 +207,14 @@ class TrainParams:
     """Path distillation: target curves per step (drawn from the batch's conditions)."""
     path_end_weight: float = 10.0
     """Path distillation: weight of the two end points (t = 0, 1) against 1 for the interior."""
+    path_graze_weight: float = 0.0
+    """Path distillation (issue 24, session 16): extra weight of a target curve that comes close
+    to the shelf. A curve whose 17 points keep a clearance c (m, the minimum) counts
+    1 + path_graze_weight * max(0, 1 - c / path_graze_m) in the mean over the batch's curves
+    (lines fail where their targets graze: 25.7 % free within 1 cm, 82.3 % at >= 5 cm). 0: off;
+    in [-1, 0): grazing targets count less (0 at contact for -1)."""
+    path_graze_m: float = 0.05
+    """Path distillation: the clearance (m) at and above which a target curve gets weight 1."""
     path_sampling: str = "fixed"
     """Path distillation: where on the latent line G meets the target curve. ``fixed``: at the
     target's own points t = j / (points - 1). ``stratified`` (issue 22): the ends plus one random
@@ -314,6 +322,14 @@ class TrainParams:
         for key in ("line_start_step", "line_ramp_steps", "hardneg_every"):
             if getattr(self, key) < 0:
                 raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
+        if not self.path_graze_m > 0:
+            raise InputError(
+                f"params key train.path_graze_m: expected > 0 (m), got {self.path_graze_m}"
+            )
+        if not self.path_graze_weight >= -1.0:
+            raise InputError(
+                f"params key train.path_graze_weight: expected >= -1, got {self.path_graze_weight}"
+            )
         for key in ("lambda_hardneg_d", "lambda_hardneg_g", "lambda_path", "path_end_weight"):
             if getattr(self, key) < 0:
                 raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")

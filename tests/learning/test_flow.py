@@ -243,3 +243,76 @@ def test_flow_trains_with_the_smoothness_term(tiny_data, one_thread):
     assert np.isfinite(metrics["loss/smooth"])
     with pytest.raises(InputError, match="lambda_smooth"):
         dataclasses.replace(params, lambda_smooth=-1.0).validate()
+
+
+def test_path_loss_weighs_curves_and_alike_weights_change_nothing():
+    """``path_graze_weight`` (issue 24): ``curve_weight`` is a weighted mean over the curves."""
+    from latentcgan.learning import losses
+
+    gen = torch.Generator().manual_seed(4)
+    line, target = torch.rand(3, 5, 6, generator=gen), torch.rand(3, 5, 6, generator=gen)
+    w = torch.tensor([10.0, 1.0, 1.0, 1.0, 10.0])
+    plain, _ = losses.path_loss(line, target, w)
+    alike, _ = losses.path_loss(line, target, w, torch.full((3,), 0.4))
+    torch.testing.assert_close(alike, plain)
+    per = (((line - target) ** 2).sum(2) * w).sum(1) / w.sum()  # (3,) each curve's loss
+    only_first, _ = losses.path_loss(line, target, w, torch.tensor([1.0, 0.0, 0.0]))
+    torch.testing.assert_close(only_first, per[0])
+    mixed, _ = losses.path_loss(line, target, w, torch.tensor([1.0, 0.25, 0.5]))
+    torch.testing.assert_close(mixed, (per[0] + 0.25 * per[1] + 0.5 * per[2]) / 1.75)
+
+
+def test_graze_weights_come_from_each_targets_clearance_at_its_own_condition(tiny_data, one_thread):
+    from latentcgan.world.conditions import conditions
+    from latentcgan.world.scene import Scene
+
+    ds, depth = tiny_data
+    paths = _tiny_path_targets(ds)
+    data = T.prepare_data(ds, depth, paths, target_clearance=True)
+    assert data.path_clearance is not None and data.path_clearance.shape == (len(paths["start"]),)
+    grid = {g.index: g for g in conditions("train")}
+    i = 1
+    scene = Scene(grid[int(paths["condition_index"][i])].condition)
+    want = scene.check(paths["targets"][i]).clearance.min()
+    assert data.path_clearance[i].item() == pytest.approx(want, abs=1e-6)
+    params = TrainParams(
+        steps=2,
+        batch_size=16,
+        conditions_per_batch=2,
+        lambda_rec=0.0,
+        lambda_path=1.0,
+        path_graze_weight=-0.75,
+        path_graze_m=0.05,
+    )
+    # the same draw without the weights picks the same curves: their clearances give the weights
+    plain = T.sample_batch(
+        data, dataclasses.replace(params, path_graze_weight=0.0), torch.Generator().manual_seed(0)
+    )
+    assert plain.path_weight is None
+    picked = [
+        int(np.flatnonzero((data.path_target == t).all(dim=(1, 2)).numpy())[0])
+        for t in plain.path_target
+    ]
+    for m in (0.05, 2.0):  # 2 m: every target is "near", most in between
+        p = dataclasses.replace(params, path_graze_m=m)
+        batch = T.sample_batch(data, p, torch.Generator().manual_seed(0))
+        assert batch.path_weight is not None and len(batch.path_weight) == len(picked)
+        near = np.clip(1.0 - data.path_clearance[picked].numpy() / m, 0.0, 1.0)
+        np.testing.assert_allclose(batch.path_weight.numpy(), 1.0 - 0.75 * near, rtol=1e-6)
+    assert ((batch.path_weight > 0.26) & (batch.path_weight < 0.99)).any()
+    state = T.init_state(FLOW, params, data.depth)
+    assert np.isfinite(T.train_step(state, batch, params)["loss/path"])
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("path_graze_m", 0.0, "path_graze_m: expected > 0"),
+        ("path_graze_m", float("nan"), "path_graze_m: expected > 0"),
+        ("path_graze_weight", -1.5, "path_graze_weight: expected >= -1"),
+        ("path_graze_weight", float("nan"), "path_graze_weight: expected >= -1"),
+    ],
+)
+def test_graze_params_are_validated(key, value, match):
+    with pytest.raises(InputError, match=match):
+        dataclasses.replace(TrainParams(), **{key: value}).validate()

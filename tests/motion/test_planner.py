@@ -431,7 +431,7 @@ def test_candidates_free_at_their_coarse_waypoints_are_ranked_by_joint_or_flange
 def test_started_over_reads_the_repair_statuses():
     """``started_over`` / ``PlanResult.restarted``: the one test for a direct restart (a path),
     not for a failure that also names the direct RRT-Connect."""
-    from latentcgan.motion.planner import started_over
+    from latentcgan.planning.repair import started_over
 
     assert started_over("direct RRT-Connect after 3 stretches spanning 0.67 rad")
     assert not started_over("free") and not started_over("repaired")

@@ -46,17 +46,16 @@ def test_the_summary_says_a_direct_restart_started_over_and_a_repair_repaired():
         cag_repaired=True,
         cag_stretches=3,
         plan_status="direct RRT-Connect after 3 stretches spanning 0.67 rad",
-        restarted=True,
     )
+    assert direct.restarted  # read from plan_status
     line = next(x for x in direct.summary().splitlines() if x.startswith("CAG:"))
     assert "started over (direct RRT-Connect after 3 stretches" in line
     assert "had 3 colliding stretch(es)" in line and "repaired" not in line
-    repaired = dataclasses.replace(direct, plan_status="repaired", restarted=False)
+    repaired = dataclasses.replace(direct, plan_status="repaired")
+    assert not repaired.restarted
     line = next(x for x in repaired.summary().splitlines() if x.startswith("CAG:"))
     assert "repaired 3 colliding stretch(es) with RRT-Connect" in line
-    free = dataclasses.replace(
-        direct, cag_repaired=False, cag_stretches=0, plan_status="free", restarted=False
-    )
+    free = dataclasses.replace(direct, cag_repaired=False, cag_stretches=0, plan_status="free")
     assert "nothing to repair" in free.summary()
 
 

@@ -36,6 +36,8 @@ lambda_hardneg_g: 1.0
 lambda_path: 0.0
 path_batch: 64
 path_end_weight: 10.0
+path_graze_weight: 0.0
+path_graze_m: 0.05
 path_sampling: fixed
 lambda_smooth: 0.0
 smooth_triplets: 2

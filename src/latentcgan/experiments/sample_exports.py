@@ -46,9 +46,9 @@ def export_samples(
     rrd_dir=RRD_DIR,
 ) -> dict:
     """Write the sample trajectories (see the module docstring); return the metrics dict."""
-    from latentcgan.motion.planner import started_over
     from latentcgan.motion.solve import PlanningError, solve_query
     from latentcgan.motion.trajectory import TrajectoryError, smoothness
+    from latentcgan.planning.repair import started_over
     from latentcgan.recording.solution_files import write_solution_files
     from latentcgan.recording.trajectory_mcap import ExportInfo, export_bytes
     from latentcgan.world.queries import load_queries

@@ -53,12 +53,13 @@ import numpy as np
 
 from latentcgan.config import PlanParams, TimingParams, TrajectoryParams
 from latentcgan.hardware import resolve_device
-from latentcgan.motion.planner import Planner, started_over
+from latentcgan.motion.planner import Planner
 from latentcgan.motion.trajectory import TrajectoryError, smoothness, time_parameterise
 from latentcgan.planning.repair import (
     flange_length,
     joint_length,
     plan_ompl,
+    started_over,
     warm_up_ompl,
 )
 from latentcgan.recording.episodes import PATH, EpisodeLogger, RecordType

@@ -159,13 +159,21 @@ def hard_negative_g_loss(
 
 
 def path_loss(
-    theta_line: torch.Tensor, target: torch.Tensor, point_weight: torch.Tensor
+    theta_line: torch.Tensor,
+    target: torch.Tensor,
+    point_weight: torch.Tensor,
+    curve_weight: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Extension (path distillation): G's straight latent line (M, P, 6) against the target
     curves (M, P, 6) at the same parameters, scaled joints; ``point_weight`` (P,) weights the
-    points (ends heavier). Returns the weighted mean of the squared distances."""
+    points (ends heavier), ``curve_weight`` (M,) the curves (None: alike). Returns the weighted
+    mean of the squared distances."""
     per = ((theta_line - target) ** 2).sum(dim=2)  # (M, P)
-    loss = (per * point_weight).sum(dim=1).mean() / point_weight.sum()
+    per_curve = (per * point_weight).sum(dim=1) / point_weight.sum()
+    if curve_weight is None:
+        loss = per_curve.mean()
+    else:
+        loss = (per_curve * curve_weight).sum() / curve_weight.sum().clamp_min(1e-12)
     return loss, {
         "loss/path": _f(loss),
         "train/path_rms": _f(per.mean().sqrt()),

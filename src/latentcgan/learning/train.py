@@ -183,6 +183,7 @@ class TrainingData:
     path_control: torch.Tensor | None = None  # (P, 6) the targets' quadratic Bezier controls
     paths: tuple[torch.Tensor, torch.Tensor] | None = None
     path_has: torch.Tensor | None = None  # (C,) bool: the column has targets
+    path_clearance: torch.Tensor | None = None  # (P,) m, each target's least clearance (graze)
 
 
 def _pools(mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -199,11 +200,28 @@ def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     return np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=-1)
 
 
+def _target_clearance(scene: Scene, path_targets: dict, grid: dict) -> np.ndarray:
+    """(P,) each target curve's least robot-shelf clearance (m) over its points, at its own
+    training condition (MuJoCo, as the dataset's clearance)."""
+    index = np.asarray(path_targets["condition_index"])
+    targets = np.asarray(path_targets["targets"], dtype=float)
+    out = np.empty(len(index))
+    for ci in np.unique(index):
+        scene.set_condition(grid[int(ci)].condition)
+        for i in np.flatnonzero(index == ci):
+            out[i] = float(scene.check(targets[i]).clearance.min())
+    return out
+
+
 def prepare_data(
-    dataset: Dataset, depth_table: np.ndarray, path_targets: dict | None = None
+    dataset: Dataset,
+    depth_table: np.ndarray,
+    path_targets: dict | None = None,
+    target_clearance: bool = False,
 ) -> TrainingData:
     """Tensors and index pools from the dataset and the (495, 60, 80) depth table (and the
-    ``data/path_targets.npz`` arrays for path distillation, if given)."""
+    ``data/path_targets.npz`` arrays for path distillation, if given; ``target_clearance``:
+    also each target curve's least clearance to the shelf, for ``path_graze_weight``)."""
     grid = {g.index: g for g in conditions("train")}
     missing = [int(i) for i in dataset.condition_index if int(i) not in grid]
     if missing:
@@ -246,6 +264,10 @@ def prepare_data(
             "paths": _pools(member),
             "path_has": torch.from_numpy(member.any(axis=0)),
         }
+        if target_clearance:
+            paths["path_clearance"] = torch.from_numpy(
+                _target_clearance(scene, path_targets, grid).astype(np.float32)
+            )
     return TrainingData(
         **paths,
         x=torch.from_numpy(np.asarray(dataset.joints_scaled, np.float32)),
@@ -360,6 +382,7 @@ class Batch:
     path_target: torch.Tensor | None = None  # (M, points, 6)
     path_index: torch.Tensor | None = None  # (M,) into K
     path_t: torch.Tensor | None = None  # (M, points) line parameters (stratified), else None
+    path_weight: torch.Tensor | None = None  # (M,) per-curve weights (path_graze_weight)
     smooth_t: torch.Tensor | None = None  # (M, 3 S) triplets t - h, t, t + h of L_smooth
 
 
@@ -407,6 +430,9 @@ def sample_batch(
         batch.path_goal = data.path_goal[pick]
         batch.path_target = data.path_target[pick]
         batch.path_index = index[:m][keep]
+        if params.path_graze_weight != 0 and data.path_clearance is not None:
+            near = (1.0 - data.path_clearance[pick] / params.path_graze_m).clamp(0.0, 1.0)
+            batch.path_weight = 1.0 + params.path_graze_weight * near
         if params.lambda_smooth > 0:
             batch.smooth_t = smooth_triplets(
                 len(batch.path_index), params.smooth_triplets, params.smooth_waypoints, gen
@@ -724,7 +750,9 @@ def train_step(
             theta_line = g.forward_features(z_line, gates_g, pidx.repeat_interleave(points))
         w = torch.ones(points, device=z_s.device)
         w[0] = w[-1] = params.path_end_weight
-        l_path, m_path = losses.path_loss(theta_line.reshape(m, points, 6), batch.path_target, w)
+        l_path, m_path = losses.path_loss(
+            theta_line.reshape(m, points, 6), batch.path_target, w, batch.path_weight
+        )
         metrics.update(m_path)
         total = total + params.lambda_path * l_path
         if batch.smooth_t is not None:
@@ -924,7 +952,12 @@ def train(
     held = selection_conditions(dataset.condition_index, params)  # grid indices; () when off
     if len(held):
         dataset, path_targets = hold_out(dataset, path_targets, held)
-    data = prepare_data(dataset, depth_table, path_targets if params.lambda_path > 0 else None)
+    data = prepare_data(
+        dataset,
+        depth_table,
+        path_targets if params.lambda_path > 0 else None,
+        target_clearance=params.lambda_path > 0 and params.path_graze_weight != 0,
+    )
     # the device is not part of the fingerprint: a run may resume on another device
     fp = _fingerprint(
         model_params, dataclasses.replace(params, device="cpu"), variant, data.fingerprint

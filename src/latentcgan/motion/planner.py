@@ -60,17 +60,10 @@ from latentcgan.planning.repair import (
     joint_length,
     segment_collisions,
     shorten_path,
+    started_over,
 )
 from latentcgan.planning.smoothing import smooth_jerk
 from latentcgan.world.scene import Condition, Scene, scale_joints, unscale_joints
-
-
-def started_over(status: str) -> bool:
-    """Whether a latent plan's status (``PlanResult.status``, ``Solution.plan_status``) says the
-    repair gave up on the generated path and planned start -> goal with RRT-Connect
-    (``planning.repair.cag_repair``'s ``direct RRT-Connect after ...``; a failure reads
-    ``...; direct <OMPL status>`` and has no path)."""
-    return status.startswith("direct")
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ import numpy as np
 from latentcgan.config import PlanParams, TrajectoryParams
 from latentcgan.errors import InputError
 from latentcgan.motion.trajectory import Trajectory, TrajectoryError, densify, time_parameterise
+from latentcgan.planning.repair import started_over
 from latentcgan.world.scene import Scene, validate_postures
 
 PLANNERS = ("latent", "rrtconnect")
@@ -70,11 +71,16 @@ class Solution:
     plan_status: str = ""
     """The latent planner's ``PlanResult.status`` ("free", "repaired", "direct RRT-Connect
     after ..."); empty for rrtconnect."""
-    restarted: bool = False  # the latent planner's repair started over (``PlanResult.restarted``)
     latent_path: np.ndarray | None = None  # (T, 6) in [0, 1]^6 for the latent planner
     extra: dict[str, str] = field(default_factory=dict)
     clearance_margin: float = 0.0  # m, kept by every sample to shelf, floor and pedestal
     min_env_clearance: float = 0.15  # over the samples, robot-floor/pedestal distance (m)
+
+    @property
+    def restarted(self) -> bool:
+        """Whether the latent planner's repair started over (``PlanResult.restarted``, read
+        from ``plan_status``)."""
+        return started_over(self.plan_status)
 
     def summary(self) -> str:
         """The few lines ``latentcgan plan`` prints."""
@@ -195,7 +201,7 @@ def solve_query(
             raise PlanningError(f"RRT-Connect found no path: {result.status}")
         path, planning_s = result.path, result.time_s
         stages = ["RRT-Connect (OMPL, simplified)"]
-        cag_repaired, stretches, plan_status, restarted = None, 0, "", False
+        cag_repaired, stretches, plan_status = None, 0, ""
     else:
         if latent_planner is None:
             if model is None or depth is None:
@@ -250,7 +256,6 @@ def solve_query(
             stages.append(f"jerk-smoothed (joint space, weight {params.jerk_smoothing:g})")
         path, planning_s = plan.path, plan.planning_s
         cag_repaired, stretches, plan_status = plan.repaired, plan.stretches, plan.status
-        restarted = plan.restarted
         if k == 0:  # nothing was generated, nothing repaired
             cag_repaired = None
         latent = plan.latent_path
@@ -308,7 +313,6 @@ def solve_query(
         cag_repaired=cag_repaired,
         cag_stretches=stretches,
         plan_status=plan_status,
-        restarted=restarted,
         latent_path=latent,
         extra=extra,
         clearance_margin=margin,

@@ -143,7 +143,7 @@ class _Layer:
     w: torch.Tensor  # (out, in) masked weight, float64
     b: torch.Tensor  # (out,) float64
     unseen: torch.Tensor  # (in,) bool: the inputs that do not see x (the constant ones)
-    depends: torch.Tensor  # (out,) bool: the units that see x
+    # below, ``depends`` (built with the structure, not kept): the (out,) units that see x
     constant_w: torch.Tensor  # w[depends][:, unseen], float64
     bias_of: torch.Tensor  # b[depends], float64
     weight: torch.Tensor  # w[depends][:, cols] in the kernel's dtype, contiguous
@@ -245,7 +245,6 @@ def _structure(t, linears, keywords: dict, bound: float, dtype, device) -> _Stru
                 w=w,
                 b=b64,
                 unseen=~seen,
-                depends=depends,
                 constant_w=rows_of[:, ~seen],
                 bias_of=b64[depends],
                 weight=w64.to(dtype).contiguous(),

@@ -26,6 +26,15 @@ import numpy as np
 from latentcgan.errors import InputError
 from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene, validate_postures
 
+
+def started_over(status: str) -> bool:
+    """Whether a latent plan's status (``PlanResult.status``, ``Solution.plan_status``) says the
+    repair gave up on the generated path and planned start -> goal with RRT-Connect
+    (``cag_repair``'s ``direct RRT-Connect after ...``; a failure reads
+    ``...; direct <OMPL status>`` and has no path)."""
+    return status.startswith("direct")
+
+
 PLANNERS = ("rrtconnect", "rrt")
 #: Largest joint step (rad) between postures checked along a motion (= the dense path check).
 DEFAULT_RESOLUTION = 0.01
