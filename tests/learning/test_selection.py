@@ -60,10 +60,10 @@ def test_held_out_conditions_are_not_in_the_training_data(tiny_data, tmp_path, m
     seen = {}
     prepare = T.prepare_data
 
-    def spy(dataset, depth_table, path_targets=None):
+    def spy(dataset, depth_table, path_targets=None, **kwargs):
         seen["columns"] = np.asarray(dataset.condition_index)
         seen["targets"] = np.asarray(path_targets["condition_index"])
-        data = prepare(dataset, depth_table, path_targets)
+        data = prepare(dataset, depth_table, path_targets, **kwargs)
         seen["shapes"] = (data.depth.shape[0], data.clearance.shape[1], data.shelf.shape[1])
         return data
 

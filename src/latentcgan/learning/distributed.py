@@ -56,7 +56,15 @@ PER_LINE = ("line_a", "line_b", "line_t")
 SHARED = ("depth", "cond")
 #: Batch fields of the issue-11 extensions: None unless they are on, which check_params refuses
 #: under torchrun (their replay buffer and target draws are not split over ranks yet).
-EXTENSION = ("path_start", "path_goal", "path_target", "path_index", "path_t", "smooth_t")
+EXTENSION = (
+    "path_start",
+    "path_goal",
+    "path_target",
+    "path_index",
+    "path_t",
+    "path_weight",
+    "smooth_t",
+)
 
 
 @dataclass(frozen=True)
