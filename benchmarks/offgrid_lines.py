@@ -27,36 +27,17 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from offgrid_plan import off_grid_conditions  # noqa: E402 - the sibling benchmark's generator
+from offgrid_plan import queries  # noqa: E402 - the sibling benchmarks' helpers
+from target_fit import model_paths  # noqa: E402
 
 from latentcgan.config import find_checkout, planning_params  # noqa: E402
 from latentcgan.files import write_json, write_text  # noqa: E402
 from latentcgan.hardware import machine_description  # noqa: E402
 from latentcgan.motion.planner import Planner  # noqa: E402
 from latentcgan.planning.latent import latent_line  # noqa: E402
-from latentcgan.world.regions import REGIONS, sample_region_postures  # noqa: E402
 from latentcgan.world.scene import Scene  # noqa: E402
 
 STEPS = 200
-
-
-def queries(conditions: int, per_condition: int, seed: int, clearance: float):
-    """[(condition, pair, start, goal)] as ``offgrid_plan.py`` draws them."""
-    rng = np.random.default_rng(seed)
-    scene = Scene()
-    margin_scene = scene.with_clearance(clearance)
-    pairs = [(a, b) for i, a in enumerate(REGIONS) for b in REGIONS[i + 1 :]]
-    out = []
-    for condition in off_grid_conditions(rng, conditions):
-        scene.set_condition(condition)
-        for q in range(per_condition):
-            a, b = pairs[q % len(pairs)]
-            while True:
-                ends = list(sample_region_postures(scene, (a, b), rng))
-                if not margin_scene.collides(np.stack(ends)).any():
-                    break
-            out.append((condition, f"{a}-{b}", ends[0], ends[1]))
-    return out
 
 
 def evaluate(path: str, rows, plan) -> dict:
@@ -142,14 +123,7 @@ def main(argv=None) -> int:
     if args.conditions < 1 or args.per_condition < 1:
         ap.error("--conditions and --per-condition: expected >= 1")
     plan, traj = planning_params(find_checkout())
-    models = {}
-    for item in args.model or [f"committed=models/{plan.variant}/model.pt"]:
-        name, sep, path = item.partition("=")
-        if not sep or not name or not Path(path).is_file():
-            ap.error(f"--model {item!r}: expected NAME=PATH of an existing checkpoint")
-        if name in models:
-            ap.error(f"--model {item!r}: the name {name!r} is given twice")
-        models[name] = path
+    models = model_paths(ap, args.model or [f"committed=models/{plan.variant}/model.pt"])
     torch.set_num_threads(1)
     rows = queries(args.conditions, args.per_condition, args.seed, traj.clearance)
     results = {}

@@ -124,6 +124,27 @@ def off_grid_conditions(rng, n: int) -> list[Condition]:
     return out
 
 
+def queries(conditions: int, per_condition: int, seed: int, clearance: float):
+    """[(condition, pair, start, goal)]: ``conditions`` shelf poses off the grid, then per pose
+    ``per_condition`` free start/goal pairs keeping ``clearance`` (m), the six region pairs in
+    turn (this benchmark's queries, and ``offgrid_lines.py``'s)."""
+    rng = np.random.default_rng(seed)
+    scene = Scene()
+    margin_scene = scene.with_clearance(clearance)
+    pairs = [(a, b) for i, a in enumerate(REGIONS) for b in REGIONS[i + 1 :]]
+    out = []
+    for condition in off_grid_conditions(rng, conditions):
+        scene.set_condition(condition)
+        for q in range(per_condition):
+            a, b = pairs[q % len(pairs)]
+            while True:
+                ends = list(sample_region_postures(scene, (a, b), rng))
+                if not margin_scene.collides(np.stack(ends)).any():
+                    break
+            out.append((condition, f"{a}-{b}", ends[0], ends[1]))
+    return out
+
+
 def figures(scene, sol, t=None) -> dict[str, float]:
     t = sol.trajectory if t is None else t
     a = np.asarray(t.acceleration)
@@ -177,10 +198,8 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     plan, traj = planning_params(find_checkout())
     model = load_model(f"models/{plan.variant}/model.pt")
-    rng = np.random.default_rng(args.seed)
     scene = Scene()
     margin_scene = scene.with_clearance(traj.clearance)
-    pairs = [(a, b) for i, a in enumerate(REGIONS) for b in REGIONS[i + 1 :]]
     runs = [(f"{n}/{o}", n, o, plan) for n, o in RUNS]
     runs += [(f"latent/{o}", "latent", o, plan) for o in args.objectives]
     if args.ablations:
@@ -206,36 +225,34 @@ def main(argv=None) -> int:
         runs.append((f"latent/{objective}:{kv}", "latent", objective, changed))
     keys = [k for k, *_ in runs] + (["latent/none+filtered"] if args.ablations else [])
     rows = []
-    for condition in off_grid_conditions(rng, args.conditions):
-        scene.set_condition(condition)
-        planner = Planner(model, plan, scene)
-        planner.set_condition(depth=scene.depth_image())
-        for q in range(args.per_condition):
-            a, b = pairs[q % len(pairs)]
-            while True:  # free postures that keep the clearance margin (plan refuses others)
-                ends = list(sample_region_postures(scene, (a, b), rng))
-                if not margin_scene.collides(np.stack(ends)).any():
-                    break
-            if len(rows) == 0:  # warm the planner (torch's first calls) before any clock
-                solve_query(scene, *ends, "latent", "jerk", model, params=plan,
-                            trajectory_params=traj, latent_planner=planner)  # fmt: skip
-            row = {"condition": condition.as_array().tolist(), "pair": f"{a}-{b}"}
-            for key, name, objective, p in runs:
-                planner.params = p  # the latent planner plans with its own params
-                try:
-                    sol = solve_query(scene, *ends, name, objective, model, params=p,
-                                      trajectory_params=traj, latent_planner=planner)  # fmt: skip
-                    row[key] = figures(scene, sol)
-                    if key == "latent/none" and args.ablations:
-                        timed = time_parameterise(margin_scene, sol.joint_path, traj,
-                                                  plan.jerk_filter_s)  # fmt: skip
-                        row["latent/none+filtered"] = figures(scene, sol, timed)
-                except (PlanningError, TrajectoryError) as exc:
-                    row[key] = {"failed": str(exc)}
-            planner.params = plan
-            rows.append(row)
-            print(len(rows), row["pair"], {k: v.get("planning_s") for k, v in row.items()
-                                            if isinstance(v, dict)})  # fmt: skip
+    current = planner = None
+    for condition, pair, *ends in queries(args.conditions, args.per_condition, args.seed,
+                                          traj.clearance):  # fmt: skip
+        if condition is not current:
+            current = condition
+            scene.set_condition(condition)
+            planner = Planner(model, plan, scene)
+            planner.set_condition(depth=scene.depth_image())
+        if len(rows) == 0:  # warm the planner (torch's first calls) before any clock
+            solve_query(scene, *ends, "latent", "jerk", model, params=plan,
+                        trajectory_params=traj, latent_planner=planner)  # fmt: skip
+        row = {"condition": condition.as_array().tolist(), "pair": pair}
+        for key, name, objective, p in runs:
+            planner.params = p  # the latent planner plans with its own params
+            try:
+                sol = solve_query(scene, *ends, name, objective, model, params=p,
+                                  trajectory_params=traj, latent_planner=planner)  # fmt: skip
+                row[key] = figures(scene, sol)
+                if key == "latent/none" and args.ablations:
+                    timed = time_parameterise(margin_scene, sol.joint_path, traj,
+                                              plan.jerk_filter_s)  # fmt: skip
+                    row["latent/none+filtered"] = figures(scene, sol, timed)
+            except (PlanningError, TrajectoryError) as exc:
+                row[key] = {"failed": str(exc)}
+        planner.params = plan
+        rows.append(row)
+        print(len(rows), row["pair"], {k: v.get("planning_s") for k, v in row.items()
+                                        if isinstance(v, dict)})  # fmt: skip
     summary = {}
     for key in keys:
         ok = [r[key] for r in rows if key in r and "failed" not in r[key]]

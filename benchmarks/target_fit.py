@@ -74,6 +74,20 @@ def evaluate(path: str, targets: dict, rows, curves, scene: Scene, grid: dict):
     return np.array(free), np.array(max_err), np.array(rms)
 
 
+def model_paths(ap: argparse.ArgumentParser, items: list[str]) -> dict[str, str]:
+    """``--model NAME=PATH`` items as {name: path}, each an existing checkpoint and each name
+    once (else ``ap.error``); also ``offgrid_lines.py``'s."""
+    models: dict[str, str] = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not Path(path).is_file():
+            ap.error(f"--model {item!r}: expected NAME=PATH of an existing checkpoint")
+        if name in models:
+            ap.error(f"--model {item!r}: the name {name!r} is given twice")
+        models[name] = path
+    return models
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -89,12 +103,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.every < 1:
         ap.error("--every: expected >= 1")
-    models = {}
-    for item in args.model or ["committed=models/flow_pathdistill/model.pt"]:
-        name, sep, path = item.partition("=")
-        if not sep or not name or not Path(path).is_file():
-            ap.error(f"--model {item!r}: expected NAME=PATH of an existing checkpoint")
-        models[name] = path
+    models = model_paths(ap, args.model or ["committed=models/flow_pathdistill/model.pt"])
     torch.set_num_threads(1)
     targets = load_npz(args.targets)
     rows = np.arange(0, len(targets["start"]), args.every)
