@@ -121,6 +121,15 @@ variants:
     # held-out 53.8 -> 57.1; +4 instead, flow-c1024-graze4: 41.8 %)
     path_graze_weight: -0.75
     path_graze_m: 0.05
+    # issue 24, session 18/19: every 10 steps the flow's own latent lines are checked with MuJoCo;
+    # each colliding posture is pushed along its contact gradient (hinge of the linearised 1 cm
+    # deficit, learning/hard_negatives.contact_push; not through D). Weight 3: Table 1 test
+    # 55.5 -> 65.2 % (held-out 57.1 -> 67.1; seed 1: 61.5 / 62.1); weights 1/5/10/100 gave
+    # 57.0/61.5/52.7/26.1 (experiments flow-push*); through D instead (flow-hn10): 25.5
+    hardneg_every: 10
+    lambda_hardneg_d: 0.0
+    lambda_hardneg_g: 0.0
+    lambda_hardneg_push: 3.0
     lambda_rec: 0.0
     lambda_map: 10.0
     model:

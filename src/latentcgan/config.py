@@ -200,6 +200,13 @@ class TrainParams:
     """Hard negatives: factor on the L_col switch weight of the buffer's postures in D's loss."""
     lambda_hardneg_g: float = 1.0
     """Hard negatives: weight of G's GAN term -log D(G(z_hard, c)) on the buffer's codes."""
+    lambda_hardneg_push: float = 0.0
+    """Hard negatives (issue 24): weight of G's real-checker term on the buffer's codes, the
+    hinge of the linearised contact deficit max(0, s + grad s . (G(z_hard, c) - x_mined)), in m
+    (``hard_negatives.contact_push``). 0 = off (nothing of it is computed)."""
+    hardneg_push_m: float = 0.01
+    """Hard negatives: the push term's target distance (m): every contact closer than this
+    counts in the deficit s (self, shelf and floor pairs alike)."""
     lambda_path: float = 0.0
     """Extension (path distillation): weight of L_path = mean ||G(E(s) + t(E(g) - E(s))) -
     target(t)||^2 (scaled joints) over the ``path_targets`` curves; gradients into G and E."""
@@ -330,7 +337,18 @@ class TrainParams:
             raise InputError(
                 f"params key train.path_graze_weight: expected >= -1, got {self.path_graze_weight}"
             )
-        for key in ("lambda_hardneg_d", "lambda_hardneg_g", "lambda_path", "path_end_weight"):
+        if not 0.0 < self.hardneg_push_m < 0.15:
+            raise InputError(
+                "params key train.hardneg_push_m: expected a distance in (0, 0.15) m (the "
+                f"scene's contact margin), got {self.hardneg_push_m}"
+            )
+        for key in (
+            "lambda_hardneg_d",
+            "lambda_hardneg_g",
+            "lambda_hardneg_push",
+            "lambda_path",
+            "path_end_weight",
+        ):
             if getattr(self, key) < 0:
                 raise InputError(f"params key train.{key}: expected >= 0, got {getattr(self, key)}")
         for key in ("region_fraction", "line_fraction", "hardneg_fraction"):

@@ -316,3 +316,45 @@ def test_graze_weights_come_from_each_targets_clearance_at_its_own_condition(tin
 def test_graze_params_are_validated(key, value, match):
     with pytest.raises(InputError, match=match):
         dataclasses.replace(TrainParams(), **{key: value}).validate()
+
+
+def test_flow_trains_with_the_real_checker_push_on_its_own_colliding_line_codes(
+    tiny_data, one_thread
+):
+    # issue 24: the hard negatives' push term on the flow (E = G^-1, so the lines' ends stay
+    # exact whatever the term does to their interiors)
+    from latentcgan.world.scene import Scene
+
+    ds, depth = tiny_data
+    params = TrainParams(
+        steps=4,
+        batch_size=16,
+        conditions_per_batch=2,
+        lambda_rec=0.0,
+        lambda_path=1.0,
+        hardneg_every=1,
+        hardneg_pairs=4,
+        hardneg_points=8,
+        lambda_hardneg_d=0.0,
+        lambda_hardneg_g=0.0,
+        lambda_hardneg_push=10.0,
+    )
+    data = T.prepare_data(ds, depth, _tiny_path_targets(ds))
+    state = T.init_state(FLOW, params, data.depth)
+    # perturb G so that its lines cross the shelf somewhere
+    gen = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        for p in state.generator.parameters():
+            p.add_(0.3 * torch.randn(p.shape, generator=gen))
+    scene, rng = Scene(), torch.Generator().manual_seed(0)
+    metrics = [
+        T.train_step(state, T.sample_batch(data, params, rng), params, data, scene)
+        for _ in range(3)
+    ]
+    assert state.hard.found > 0
+    filled = state.hard.count > 0
+    n = int(state.hard.count[filled][0])
+    assert (state.hard.deficit[filled][0, :n] > 0).all()
+    assert (state.hard.grad[filled][0, :n].abs().sum(dim=1) > 0).all()
+    # the term is in the loss once the buffer holds entries (mined at the end of step 1)
+    assert "loss/hardneg_push" in metrics[-1] and np.isfinite(metrics[-1]["loss/hardneg_push"])

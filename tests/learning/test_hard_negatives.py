@@ -11,9 +11,10 @@ from conftest import tiny_train_params
 from latentcgan.config import TrainParams
 from latentcgan.errors import InputError
 from latentcgan.learning import hard_negatives as H
+from latentcgan.learning import losses as L
 from latentcgan.learning import train as T
 from latentcgan.learning.models import load_model
-from latentcgan.world.scene import Scene, unscale_joints
+from latentcgan.world.scene import JOINT_LOWER, JOINT_UPPER, Scene, scale_joints, unscale_joints
 
 MODEL, PARAMS = tiny_train_params()
 PARAMS = dataclasses.replace(PARAMS, quality_conditions=0)
@@ -90,8 +91,90 @@ def test_ring_buffer_overwrites_the_oldest_and_draws_only_filled_slots():
     for i in range(6):
         buf.add(1, torch.full((1, 6), float(i)), torch.zeros(1, 6), torch.tensor([True]))
     assert int(buf.count[1]) == 4 and sorted(buf.z[1, :, 0].tolist()) == [2.0, 3.0, 4.0, 5.0]
-    z, _, _, valid = buf.draw(torch.tensor([0, 1, 1, 2]))
+    z, _, _, valid, deficit, grad = buf.draw(torch.tensor([0, 1, 1, 2]))
     assert valid.tolist() == [0.0, 1.0, 1.0, 0.0] and z[1, 0] >= 2.0
+    # without the push term's values the slots hold zeros (the term is then 0 for them)
+    assert deficit.tolist() == [0.0] * 4 and grad.abs().sum() == 0
+
+
+def test_contact_push_is_the_gradient_of_the_contact_deficit():
+    scene = Scene()
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(JOINT_LOWER, JOINT_UPPER, size=(400, 6))
+    theta = theta[scene.collides(theta)][:6]
+    assert len(theta) == 6
+    push = 0.01
+    deficit, grad = H.contact_push(scene, theta, push)
+    assert (deficit > 0).all()  # every colliding posture has a contact below 1 cm
+    h = 1e-6
+    for i in range(len(theta)):
+        x0 = scale_joints(theta[i])
+        fd = np.zeros(6)
+        for j in range(6):
+            step = np.zeros(6)
+            step[j] = h
+            up, _ = H.contact_push(scene, unscale_joints(x0 + step)[None], push)
+            down, _ = H.contact_push(scene, unscale_joints(x0 - step)[None], push)
+            fd[j] = (up[0] - down[0]) / (2 * h)
+        assert np.allclose(grad[i], fd, rtol=1e-3, atol=1e-3 * max(1.0, np.abs(fd).max()))
+    # a free posture far from everything has no deficit at all
+    free = theta[:1] * 0.0
+    free[0, 1] = -np.pi / 2  # the arm upright
+    scene_free = scene.check(free)
+    assert not scene_free.collision
+    d0, g0 = H.contact_push(scene, free, push)
+    assert d0[0] == 0.0 and not g0.any()
+
+
+def test_push_loss_is_the_hinge_of_the_linearised_deficit():
+    x0 = torch.zeros(3, 6)
+    grad = torch.zeros(3, 6)
+    grad[:, 0] = -2.0  # deficit falls 2 m per unit of joint 1
+    deficit = torch.tensor([0.1, 0.1, 0.1])
+    valid = torch.tensor([1.0, 1.0, 0.0])
+    x = torch.zeros(3, 6, requires_grad=True)
+    with torch.no_grad():
+        x[1, 0] = 0.1  # moved 0.2 m worth: freed by the linearisation
+    loss, m = L.hard_negative_push_loss(x, x0, deficit, grad, valid)
+    assert float(loss.detach()) == pytest.approx(0.05) and m["hardneg/push_active"] == 0.5
+    loss.backward()
+    # only the still-colliding valid slot gets a gradient, along -grad / n_valid
+    assert x.grad[0].tolist() == pytest.approx([-1.0, 0, 0, 0, 0, 0])
+    assert not x.grad[1].any() and not x.grad[2].any()
+
+
+def test_mining_with_the_push_term_stores_each_posture_deficit_and_gradient(tiny_data):
+    ds, depth = tiny_data
+    params = dataclasses.replace(HARD, lambda_hardneg_push=10.0)
+    data = T.prepare_data(ds, depth)
+    state = T.init_state(MODEL, params, data.depth)
+    batch = T.sample_batch(data, params, state.rng)
+    g, e = state.generator, state.encoder
+    with torch.no_grad():
+        gates_g, gates_e = g.condition_features(batch.depth), e.condition_features(batch.depth)
+    scene = Scene()
+    H.mine(
+        state.hard, g, e, gates_g, gates_e, batch.cond, data.endpoints, data.x,
+        data.condition_of, scene, pairs=4, points=8, push_m=params.hardneg_push_m,
+    )  # fmt: skip
+    assert state.hard.found > 0
+    for column in batch.cond.tolist():
+        n = int(state.hard.count[column])
+        if n:
+            scene.set_condition(data.condition_of[column])
+            theta = unscale_joints(state.hard.x[column, :n].double().numpy())
+            deficit, grad = H.contact_push(scene, theta, params.hardneg_push_m)
+            assert (state.hard.deficit[column, :n].numpy() > 0).all()
+            assert np.allclose(state.hard.deficit[column, :n].numpy(), deficit, rtol=1e-5)
+            assert np.allclose(state.hard.grad[column, :n].numpy(), grad, rtol=1e-4, atol=1e-4)
+
+
+def test_training_with_the_push_term_runs_and_changes_training(tiny_data, tmp_path):
+    ds, depth = tiny_data
+    push = dataclasses.replace(HARD, lambda_hardneg_push=10.0)
+    T.train(MODEL, push, "full", ds, depth, tmp_path / "p.pt", None, tmp_path / "ck_p.pt")
+    T.train(MODEL, HARD, "full", ds, depth, tmp_path / "h.pt", None, tmp_path / "ck_h.pt")
+    assert _weights(tmp_path / "p.pt") != _weights(tmp_path / "h.pt")
 
 
 def test_training_with_hard_negatives_runs_and_resumes_exactly(tiny_data, tmp_path):
@@ -123,6 +206,10 @@ def test_extension_params_are_validated():
         TrainParams(hardneg_every=-1).validate()
     with pytest.raises(InputError, match="train.hardneg_points"):
         TrainParams(hardneg_points=0).validate()
+    with pytest.raises(InputError, match="train.lambda_hardneg_push"):
+        TrainParams(lambda_hardneg_push=-1.0).validate()
+    with pytest.raises(InputError, match="train.hardneg_push_m"):
+        TrainParams(hardneg_push_m=0.2).validate()
 
 
 def _tiny_targets():

@@ -33,6 +33,8 @@ hardneg_buffer: 512
 hardneg_fraction: 0.25
 lambda_hardneg_d: 1.0
 lambda_hardneg_g: 1.0
+lambda_hardneg_push: 0.0
+hardneg_push_m: 0.01
 lambda_path: 0.0
 path_batch: 64
 path_end_weight: 10.0

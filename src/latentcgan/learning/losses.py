@@ -188,3 +188,21 @@ def smoothness_loss(theta: torch.Tensor, waypoints: int) -> tuple[torch.Tensor, 
     a = theta[:, :, 2] - 2 * theta[:, :, 1] + theta[:, :, 0]
     loss = (waypoints - 2) * (a**2).sum(dim=-1).mean()
     return loss, {"loss/smooth": _f(loss)}
+
+
+def hard_negative_push_loss(
+    x: torch.Tensor,
+    x_mined: torch.Tensor,
+    deficit: torch.Tensor,
+    grad: torch.Tensor,
+    valid: torch.Tensor,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Extension (issue 24): the real checker's term on the buffer's codes, the hinge of the
+    linearised contact deficit max(0, s + grad . (x - x_mined)) (m) of G's postures ``x``
+    (B, 6) against the mined ones ``x_mined`` (B, 6), deficits ``deficit`` (B,) and their
+    gradients ``grad`` (B, 6) in the scaled joints, averaged over the ``valid`` (B,) slots."""
+    lin = deficit + (grad * (x - x_mined)).sum(dim=1)
+    per = valid * F.relu(lin)
+    loss = per.sum() / valid.sum().clamp(min=1.0)
+    left = (valid * (lin > 0).float()).sum() / valid.sum().clamp(min=1.0)
+    return loss, {"loss/hardneg_push": _f(loss), "hardneg/push_active": _f(left)}

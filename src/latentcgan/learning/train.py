@@ -37,6 +37,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -455,6 +456,18 @@ def sample_batch(
 
 
 # --------------------------------------------------------------------------------------- state
+class _HardBatch(NamedTuple):
+    """One step's draw from the hard-negative buffer, on the training device."""
+
+    idx: torch.Tensor  # condition index of each mined code
+    z: torch.Tensor  # the mined latent codes
+    x: torch.Tensor  # the colliding postures G gave them at mining (scaled joints)
+    weight_d: torch.Tensor  # D's weight on each (switch weight x valid x lambda_hardneg_d)
+    valid: torch.Tensor  # 1 where the buffer slot holds a mined code
+    deficit: torch.Tensor  # sum over contacts under the margin of (margin - distance), m
+    grad: torch.Tensor  # gradient of the deficit in the scaled joints
+
+
 @dataclass
 class TrainState:
     """Everything a resumed run needs: networks, optimisers, batch RNG, step."""
@@ -661,7 +674,7 @@ def train_step(
     if state.hard is not None:
         n_hard = max(1, round(params.batch_size * params.hardneg_fraction))
         idx_h = idx[:n_hard]
-        z_h, x_h, shelf_h, valid_h = (
+        z_h, x_h, shelf_h, valid_h, deficit_h, grad_h = (
             t.to(idx.device) for t in state.hard.draw(batch.cond.cpu()[idx_h.cpu()])
         )
         _, w_h = losses.switch_weights(
@@ -671,7 +684,15 @@ def train_step(
             lambda_col=params.lambda_col * ramp,
             lambda_col_shelf=params.lambda_col_shelf * ramp,
         )
-        hard = (idx_h, z_h, x_h, w_h * valid_h * params.lambda_hardneg_d, valid_h)
+        hard = _HardBatch(
+            idx=idx_h,
+            z=z_h,
+            x=x_h,
+            weight_d=w_h * valid_h * params.lambda_hardneg_d,
+            valid=valid_h,
+            deficit=deficit_h,
+            grad=grad_h,
+        )
     for _ in range(params.d_steps):
         with torch.no_grad():
             fake = g(z, batch.depth, idx)
@@ -686,7 +707,7 @@ def train_step(
         )
         if hard is not None:
             l_hd, m_hd = losses.hard_negative_d_loss(
-                d.forward_features(hard[2], gates_d, hard[0])[:, 0], hard[3]
+                d.forward_features(hard.x, gates_d, hard.idx)[:, 0], hard.weight_d
             )
             loss_d = loss_d + l_hd
             metrics.update(m_hd)
@@ -767,12 +788,18 @@ def train_step(
             metrics.update(m_smooth)
             total = total + params.lambda_smooth * l_smooth
     if hard is not None:
-        fake_h = g.forward_features(hard[1], gates_g, hard[0])
+        fake_h = g.forward_features(hard.z, gates_g, hard.idx)
         l_hg, m = losses.hard_negative_g_loss(
-            d.forward_features(fake_h, gates_d, hard[0])[:, 0], hard[4]
+            d.forward_features(fake_h, gates_d, hard.idx)[:, 0], hard.valid
         )
         metrics.update(m)
         total = total + params.lambda_hardneg_g * l_hg
+        if params.lambda_hardneg_push > 0:
+            l_hp, m = losses.hard_negative_push_loss(
+                fake_h, hard.x, hard.deficit, hard.grad, hard.valid
+            )
+            metrics.update(m)
+            total = total + params.lambda_hardneg_push * l_hp
     lam_line = params.lambda_line * line_ramp(params, state.step)
     if clf is not None and n_line and lam_line > 0:
         with torch.no_grad():
@@ -816,6 +843,7 @@ def train_step(
                 mining_scene,
                 params.hardneg_pairs,
                 params.hardneg_points,
+                params.hardneg_push_m if params.lambda_hardneg_push > 0 else 0.0,
             )
         )
 
