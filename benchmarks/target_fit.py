@@ -12,8 +12,10 @@ parameters (its control point recovered from the middle target posture). Per mod
 lines free, the fit error (per query the max over waypoints of the L-inf joint error, and the
 RMS of the joint-space distance, rad), and the share free by the target curve's clearance to
 the shelf (``Scene.check``): whether lines fail where their targets graze the shelf (then
-targets with room help) or everywhere (then the fit does). The models are evaluated on the same
-queries. Writes the table to ``--out`` (markdown) and its JSON beside it.
+targets with room help) or everywhere (then the fit does), and by region pair (with the
+targets' median clearance per pair: which pair's lines fail, and whether its targets graze).
+The models are evaluated on the same queries. Writes the table to ``--out`` (markdown) and its
+JSON beside it.
 """
 
 from __future__ import annotations
@@ -25,12 +27,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from latentcgan.experiments.evaluation import PAIR_NAMES, pair_name
 from latentcgan.files import load_npz, write_json, write_text
 from latentcgan.hardware import machine_description
 from latentcgan.motion.planner import Planner
 from latentcgan.planning.bezier import quadratic_bezier
 from latentcgan.planning.latent import latent_line
 from latentcgan.world.conditions import conditions
+from latentcgan.world.regions import region_names, region_of_postures
 from latentcgan.world.scene import Scene
 
 #: target-curve clearance buckets (m) and fit-error buckets (max L-inf, rad)
@@ -110,6 +114,7 @@ def main() -> None:
     scene = Scene()
     curves = target_curves(targets, rows)
     clearance = np.empty(len(rows))
+    pair = np.empty(len(rows), dtype=object)
     current = None
     grid = {g.index: g.condition for g in conditions("train")}
     for n, i in enumerate(rows):
@@ -118,6 +123,8 @@ def main() -> None:
             current = ci
             scene.set_condition(grid[ci])
         clearance[n] = float(scene.check(curves[n]).clearance.min())
+        ends = region_names(region_of_postures(scene, np.stack([curves[n, 0], curves[n, -1]])))
+        pair[n] = pair_name(*ends) if "none" not in ends else "none"
     results = {}
     for name, path in models.items():
         t0 = time.perf_counter()
@@ -133,6 +140,15 @@ def main() -> None:
             ],
             "by_error": [
                 _bucket(free, max_err, (max_err >= lo) & (max_err < hi), lo, hi) for lo, hi in ERROR
+            ],
+            "by_pair": [
+                {
+                    **_bucket(free, max_err, pair == name, name, np.inf),
+                    "clearance_median_m": (
+                        float(np.median(clearance[pair == name])) if (pair == name).any() else None
+                    ),
+                }
+                for name in PAIR_NAMES
             ],
             "seconds": time.perf_counter() - t0,
         }
@@ -163,6 +179,8 @@ def _bucket(free, max_err, mask, lo, hi) -> dict:
 
 
 def _range(b: dict, unit: str) -> str:
+    if isinstance(b["from"], str):
+        return b["from"]
     return f"≥ {b['from']:g} {unit}" if b["to"] is None else f"{b['from']:g}–{b['to']:g} {unit}"
 
 
@@ -185,6 +203,7 @@ def report(doc: dict, args) -> str:
     for key, title, unit in (
         ("by_clearance", "the target curve's clearance to the shelf", "m"),
         ("by_error", "the line's max L-inf error to its target", "rad"),
+        ("by_pair", "region pair", ""),
     ):
         names = list(doc["models"])
         lines += [
@@ -204,6 +223,17 @@ def report(doc: dict, args) -> str:
                     else f"{c['free_pct']:.1f} ({c['queries']}; {c['max_err_median']:.2f})"
                 )
             lines.append(f"| {_range(b, unit)} | " + " | ".join(cells) + " |")
+    pairs = doc["models"][names[0]]["by_pair"]
+    lines += [
+        "",
+        "Median clearance (m) of the target curves by region pair: "
+        + ", ".join(
+            f"{b['from']} {b['clearance_median_m']:.3f}"
+            for b in pairs
+            if b["clearance_median_m"] is not None
+        )
+        + ".",
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -156,6 +156,7 @@ def test_oracle_scores_100_percent_with_the_shelf_out_of_reach(far):
     assert test["success_pct"] == 100.0 and test["collision_free_pct"] == 100.0
     assert test["dense_free_of_success"] == 4
     assert test["reconstruction_error_mean_m"] == 0.0 and test["codes_outside_cube_pct"] == 0.0
+    assert test["by_region_pair"] == {"left-right": {"n": 4, "success": 4, "success_pct": 100.0}}
     assert all(e.joint_path.shape == (200, 6) for e in episodes)
     np.testing.assert_allclose(episodes[0].joint_path[0], queries.start[0], atol=1e-12)
     np.testing.assert_allclose(episodes[0].joint_path[-1], queries.goal[0], atol=1e-12)
@@ -205,6 +206,7 @@ def test_evaluator_rejects_a_colliding_posture_and_a_reconstruction_error(far):
     params = EvaluateParams(wrong_condition=False)
     m, eps, _ = evaluate_model(OneCollision(), queries, DEPTH, params, far)
     assert m["splits"]["test"]["success"] == 0 and m["splits"]["test"]["collision_free"] == 0
+    assert m["splits"]["test"]["by_region_pair"]["left-right"]["success"] == 0
     assert all(e.colliding.sum() == 1 and e.colliding[100] for e in eps)
     m, eps, _ = evaluate_model(Shifted(far), queries, DEPTH, params, far)
     errors = np.array([[e.start_error, e.goal_error] for e in eps])
@@ -261,4 +263,7 @@ def test_table1_puts_the_paper_beside_ours():
     metrics = {"full": {"splits": {"train": split, "test": split}, "wrong_condition": wrong}}
     text = table1_markdown(metrics)
     assert "| full | 33.3 (66.7) | 72.7 (85.3) | 33.3 (66.7) | 70.9 (89.4) | – |" in text
+    split["by_region_pair"] = {"upper-bottom": {"n": 3, "success": 1, "success_pct": 33.3}}
+    text = table1_markdown(metrics)
+    assert "| full | – | – | – | – | – | 33.3 (3) |" in text
     assert "-33.3 | -18.5 |" in text

@@ -32,7 +32,7 @@ import numpy as np
 from latentcgan.config import EvaluateParams
 from latentcgan.recording.episodes import EpisodeLogger, RecordType
 from latentcgan.world.conditions import H_VALUES, X_VALUES, Y_VALUES, conditions
-from latentcgan.world.queries import Queries
+from latentcgan.world.queries import REGION_PAIRS, Queries
 from latentcgan.world.scene import Condition, Scene
 
 #: The paper's Table 1 (success %, bracketed = collision-free %) and the wrong-condition drop.
@@ -275,9 +275,9 @@ def evaluate_model(
     t_plan = time.perf_counter() - t0
     metrics: dict = {"splits": {}}
     for split in dict.fromkeys(queries.split.tolist()):
-        metrics["splits"][split] = summarize(
-            [e for e in episodes if queries.split[e.query] == split], params.success_threshold
-        )
+        chosen = [e for e in episodes if queries.split[e.query] == split]
+        metrics["splits"][split] = summarize(chosen, params.success_threshold)
+        metrics["splits"][split]["by_region_pair"] = by_region_pair(queries, chosen)
     wrong: list[Episode] = []
     test = queries.split == "test"
     if params.wrong_condition and test.any():
@@ -311,6 +311,33 @@ def evaluate_model(
         "dense_max_step_rad": params.dense_max_step,
     }
     return metrics, episodes, wrong
+
+
+#: the unordered region pairs' names, "left-right", ..., "upper-bottom" (REGION_PAIRS order)
+PAIR_NAMES = tuple("-".join(p) for p in REGION_PAIRS)
+
+
+def pair_name(a: str, b: str) -> str:
+    """The name in :data:`PAIR_NAMES` of the unordered pair of regions ``a``, ``b``."""
+    for pair, name in zip(REGION_PAIRS, PAIR_NAMES, strict=True):
+        if {a, b} == set(pair):
+            return name
+    raise ValueError(f"no region pair {a!r}, {b!r}")
+
+
+def by_region_pair(queries: Queries, episodes: list[Episode]) -> dict[str, dict]:
+    """Success per unordered region pair of the episodes' queries: ``{pair: {"n", "success",
+    "success_pct"}}`` in ``PAIR_NAMES`` order (pairs without a query left out)."""
+    counts = {name: [0, 0] for name in PAIR_NAMES}
+    for e in episodes:
+        name = pair_name(str(queries.start_region[e.query]), str(queries.goal_region[e.query]))
+        counts[name][0] += 1
+        counts[name][1] += bool(e.success)
+    return {
+        name: {"n": n, "success": s, "success_pct": _pct(s, n)}
+        for name, (n, s) in counts.items()
+        if n
+    }
 
 
 def _reindex(e: Episode, query: int) -> Episode:
@@ -543,6 +570,25 @@ def table1_markdown(metrics: dict[str, dict], curves: dict[str, dict] | None = N
         "The paper checks only the 200 postures; the dense check re-checks the successful",
         "paths between them (no joint moves more than "
         f"{_dense_step(metrics, variants)} rad between checked postures).",
+        "",
+        "## By region pair (test split)",
+        "",
+        "Success % (queries) of the straight lines by the unordered pair of start and goal",
+        "regions.",
+        "",
+        "| variant | " + " | ".join(PAIR_NAMES) + " |",
+        "|---|" + "---|" * len(PAIR_NAMES),
+    ]
+    for v in variants:
+        pairs = (metrics[v]["splits"].get("test") or {}).get("by_region_pair")
+        if not pairs:
+            continue
+        cells = [
+            f"{pairs[p]['success_pct']:.1f} ({pairs[p]['n']})" if p in pairs else "–"
+            for p in PAIR_NAMES
+        ]
+        out.append(f"| {variant_label(v)} | " + " | ".join(cells) + " |")
+    out += [
         "",
         "## Wrong condition",
         "",
