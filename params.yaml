@@ -121,12 +121,17 @@ variants:
     # held-out 53.8 -> 57.1; +4 instead, flow-c1024-graze4: 41.8 %)
     path_graze_weight: -0.75
     path_graze_m: 0.05
-    # issue 24, session 18/19: every 10 steps the flow's own latent lines are checked with MuJoCo;
-    # each colliding posture is pushed along its contact gradient (hinge of the linearised 1 cm
-    # deficit, learning/hard_negatives.contact_push; not through D). Weight 3: Table 1 test
-    # 55.5 -> 65.2 % (held-out 57.1 -> 67.1; seed 1: 61.5 / 62.1); weights 1/5/10/100 gave
-    # 57.0/61.5/52.7/26.1 (experiments flow-push*); through D instead (flow-hn10): 25.5
-    hardneg_every: 10
+    # issue 24, session 18/19: every hardneg_every steps the flow's own latent lines are checked
+    # with MuJoCo; each colliding posture is pushed along its contact gradient (hinge of the
+    # linearised 1 cm deficit, learning/hard_negatives.contact_push; not through D). Weight 3:
+    # Table 1 test 55.5 -> 65.2 % (held-out 57.1 -> 67.1; seed 1: 61.5 / 62.1); weights
+    # 1/5/10/100 gave 57.0/61.5/52.7/26.1 (experiments flow-push*); through D (flow-hn10): 25.5
+    # session 20: mining every 5 steps, train seed 1 (flow-push3-every5-seed1: Table 1 test 72.7 %,
+    # train 71.7, held-out 73.7; seed 0, flow-push3-every5: 66.1 / 65.7 / 63.6; at every 10,
+    # seeds 0 and 1: 65.2 / 61.5 test). The seed is chosen on the train split (training
+    # conditions): 71.7 against 65.7; over the two seeds every 5 gives 69.4 test, 68.7 held-out
+    hardneg_every: 5
+    seed: 1
     lambda_hardneg_d: 0.0
     lambda_hardneg_g: 0.0
     lambda_hardneg_push: 3.0

@@ -26,7 +26,7 @@ col_warmup_steps: 0
 line_start_step: 0
 line_ramp_steps: 0
 line_encoder_grad: false
-hardneg_every: 10
+hardneg_every: 5
 hardneg_pairs: 8
 hardneg_points: 32
 hardneg_buffer: 512
@@ -44,7 +44,7 @@ path_sampling: stratified
 lambda_smooth: 100.0
 smooth_triplets: 2
 smooth_waypoints: 200
-seed: 0
+seed: 1
 validate_every: 1000
 validation_conditions: 8
 validation_samples: 256
